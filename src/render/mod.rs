@@ -1,0 +1,1 @@
+//! Offscreen wgpu rendering: GPU context, floor, Pixy2 cameras, overview, readback.
