@@ -5,5 +5,6 @@
 //! `config` -> `track` -> `plant` -> `render` -> `vision` -> `estimate` -> `control` -> `output`,
 //! driven by the fixed-rate loop in `sim`.
 
+pub mod output;
 pub mod render;
 pub mod vision;

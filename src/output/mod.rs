@@ -1,0 +1,4 @@
+//! Run outputs: log rows (CSV), summary (JSON), plots (PNG), video (MP4/GIF).
+
+pub mod compose;
+pub mod video;

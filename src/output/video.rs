@@ -1,0 +1,1 @@
+//! Video writers: H.264 MP4 and GIF.
