@@ -5,6 +5,14 @@
 //! `config` -> `track` -> `plant` -> `render` -> `vision` -> `estimate` -> `control` -> `output`,
 //! driven by the fixed-rate loop in `sim`.
 
+pub mod config;
+pub mod control;
+pub mod estimate;
 pub mod output;
+pub mod plant;
 pub mod render;
+pub mod run;
+pub mod sensing;
+pub mod sim;
+pub mod track;
 pub mod vision;

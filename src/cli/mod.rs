@@ -1,0 +1,61 @@
+//! Command-line interface: clap derive, one struct a subcommand.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod bench;
+mod check;
+mod run;
+
+/// pixytrack: a 3D simulator of a differential-drive robot that tracks a circular line with
+/// three Pixy2 cameras and a sliding-mode controller.
+#[derive(Debug, Parser)]
+#[command(name = "pixytrack", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run a scenario and write log.csv, summary.json and plots/ into a folder.
+    Run(run::RunArgs),
+    /// Validate a scenario file without running it.
+    Check(check::CheckArgs),
+    /// Measure simulated seconds per wall second and the time per stage.
+    Bench(bench::BenchArgs),
+}
+
+/// Parses the arguments and runs the command; errors are printed as one line.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        None => run::execute(&run::RunArgs::default()),
+        Some(Command::Run(a)) => run::execute(&a),
+        Some(Command::Check(a)) => check::execute(&a),
+        Some(Command::Bench(a)) => bench::execute(&a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Loads the scenario named on the command line (a file or a built-in name; none = the
+/// built-in `paper-fig5`) with `--set` overrides.
+pub fn load_scenario(
+    arg: Option<&str>,
+    sets: &[String],
+) -> anyhow::Result<pixytrack::config::Scenario> {
+    use anyhow::Context;
+    let sc = match arg {
+        None => pixytrack::config::Scenario::builtin("paper-fig5", sets),
+        Some(a) => pixytrack::config::Scenario::load_or_builtin(a, sets),
+    };
+    sc.with_context(|| "the scenario is not valid".to_string())
+        .map_err(|e| anyhow::anyhow!("{}", e.root_cause()))
+}

@@ -1,0 +1,117 @@
+//! `pixytrack run [SCENARIO]`: one run into an output folder.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use pixytrack::run::{run, RunOptions};
+
+/// Arguments of `run`.
+#[derive(Debug, Args, Default)]
+pub struct RunArgs {
+    /// Scenario file (TOML) or built-in name; default: the built-in paper-fig5.
+    pub scenario: Option<String>,
+    /// Output folder; default: out/<scenario name>.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Override a key: --set key.path=value (repeatable), e.g. --set controller.gains=[0.05,0.2,1].
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Do not draw plots.
+    #[arg(long)]
+    pub no_plots: bool,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// A progress bar that appears only on a terminal and only once a run has taken a second.
+pub struct Progress {
+    bar: ProgressBar,
+    start: Instant,
+    shown: bool,
+    enabled: bool,
+}
+
+impl Progress {
+    /// A bar over `total` simulated seconds.
+    pub fn new(total: f64, enabled: bool) -> Self {
+        let bar = ProgressBar::with_draw_target(
+            Some((total * 1000.0).round() as u64),
+            ProgressDrawTarget::hidden(),
+        );
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {bar:40} {msg} (eta {eta})",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        Self {
+            bar,
+            start: Instant::now(),
+            shown: false,
+            enabled: enabled && std::io::stderr().is_terminal(),
+        }
+    }
+
+    /// Moves the bar to simulated time `t` (s).
+    pub fn set(&mut self, t: f64) {
+        if self.enabled && !self.shown && self.start.elapsed() > Duration::from_secs(1) {
+            self.bar.set_draw_target(ProgressDrawTarget::stderr());
+            self.shown = true;
+        }
+        if self.shown {
+            self.bar.set_position((t * 1000.0).round() as u64);
+            self.bar.set_message(format!("t = {t:.2} s"));
+        }
+    }
+
+    /// Removes the bar.
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+/// Runs the scenario and reports where the outputs are.
+pub fn execute(a: &RunArgs) -> anyhow::Result<ExitCode> {
+    let sc = super::load_scenario(a.scenario.as_deref(), &a.set)?;
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(sc.display_name()));
+    let opts = RunOptions {
+        out_dir: Some(out.clone()),
+        plots: !a.no_plots,
+    };
+    let mut progress = Progress::new(sc.duration, !a.quiet);
+    let report = run(&sc, &opts, |row| progress.set(row.t))
+        .with_context(|| format!("running {}", sc.display_name()))?;
+    progress.finish();
+    let s = &report.summary;
+    if !a.quiet {
+        for w in &s.warnings {
+            eprintln!("warning: {w}");
+        }
+        let settle = s
+            .settle_time
+            .map_or("never".to_string(), |t| format!("{t:.2} s"));
+        println!(
+            "{}: outcome {}, settle {}, final radius error {:.4} m, rms e = ({:.4}, {:.4}, {:.4}), \
+             {:.0}x real time",
+            s.scenario,
+            s.outcome,
+            settle,
+            s.final_radius_error,
+            s.rms_e1,
+            s.rms_e2,
+            s.rms_e3,
+            s.real_time_factor
+        );
+        println!("outputs in {}", out.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

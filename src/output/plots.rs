@@ -1,0 +1,251 @@
+//! `plots/*.png`: the paper's figures for one run, drawn with plotters and an embedded font
+//! (DejaVu Sans), so they render on a machine with no fonts installed.
+//!
+//! - `trajectory.png`: robot centre and O_cam with the reference circle (Figs. 5 and 8);
+//! - `errors.png`: e1, e2, e3 against time (Figs. 6 and 9-11), true and estimated;
+//! - `wheels.png`: wheel speeds commanded and measured (Fig. 7);
+//! - `v_over_w.png`: the ratio v / w (Fig. 12).
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::prelude::*;
+
+use super::log::{LogRow, OutputError};
+
+/// The embedded font used by every plot.
+pub static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // The font is embedded and known valid; a failure here would only lose the labels.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+fn plot_err(path: &Path, e: impl std::fmt::Display) -> OutputError {
+    OutputError::Plot {
+        path: path.display().to_string(),
+        msg: e.to_string(),
+    }
+}
+
+fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in vals.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (-1.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(1e-3);
+    (lo - pad, hi + pad)
+}
+
+/// Draws all four figures into `dir` (created if missing).
+pub fn write_all(
+    dir: &Path,
+    rows: &[LogRow],
+    center: [f64; 2],
+    radius: f64,
+    title: &str,
+) -> Result<(), OutputError> {
+    std::fs::create_dir_all(dir).map_err(|e| OutputError::io(dir, e))?;
+    register_font();
+    trajectory(&dir.join("trajectory.png"), rows, center, radius, title)?;
+    errors(&dir.join("errors.png"), rows, title)?;
+    wheels(&dir.join("wheels.png"), rows, title)?;
+    v_over_w(&dir.join("v_over_w.png"), rows, title)?;
+    Ok(())
+}
+
+/// Figs. 5/8: trajectories of the robot centre and O_cam, and the reference circle.
+pub fn trajectory(
+    path: &Path,
+    rows: &[LogRow],
+    center: [f64; 2],
+    radius: f64,
+    title: &str,
+) -> Result<(), OutputError> {
+    register_font();
+    let root = BitMapBackend::new(path, (800, 800)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let (x0, x1) = range(
+        rows.iter()
+            .flat_map(|r| [r.x, r.x_cam])
+            .chain([center[0] - radius, center[0] + radius]),
+    );
+    let (y0, y1) = range(
+        rows.iter()
+            .flat_map(|r| [r.y, r.y_cam])
+            .chain([center[1] - radius, center[1] + radius]),
+    );
+    // Equal axes: grow the smaller span.
+    let span = (x1 - x0).max(y1 - y0);
+    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let mut chart = ChartBuilder::on(&root)
+        .caption(format!("{title}: trajectory"), ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(
+            cx - 0.5 * span..cx + 0.5 * span,
+            cy - 0.5 * span..cy + 0.5 * span,
+        )
+        .map_err(|e| plot_err(path, e))?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    let circle: Vec<(f64, f64)> = (0..=360)
+        .map(|k| {
+            let a = (k as f64).to_radians();
+            (center[0] + radius * a.cos(), center[1] + radius * a.sin())
+        })
+        .collect();
+    chart
+        .draw_series(LineSeries::new(circle, BLACK.stroke_width(1)))
+        .map_err(|e| plot_err(path, e))?
+        .label("reference circle")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    chart
+        .draw_series(LineSeries::new(
+            rows.iter().map(|r| (r.x, r.y)),
+            BLUE.stroke_width(2),
+        ))
+        .map_err(|e| plot_err(path, e))?
+        .label("robot centre")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+    chart
+        .draw_series(LineSeries::new(
+            rows.iter().map(|r| (r.x_cam, r.y_cam)),
+            RED.stroke_width(2),
+        ))
+        .map_err(|e| plot_err(path, e))?
+        .label("tracking point O_cam")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+    if let Some(r) = rows.first() {
+        chart
+            .draw_series(std::iter::once(Circle::new((r.x, r.y), 5, BLUE.filled())))
+            .map_err(|e| plot_err(path, e))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    root.present().map_err(|e| plot_err(path, e))?;
+    Ok(())
+}
+
+/// One named, coloured series of (t, value) points.
+type Series<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
+
+/// Draws several time series in one chart.
+fn time_chart(
+    path: &Path,
+    caption: &str,
+    y_desc: &str,
+    series: &[Series<'_>],
+) -> Result<(), OutputError> {
+    register_font();
+    let root = BitMapBackend::new(path, (1000, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let (t0, t1) = range(series.iter().flat_map(|s| s.2.iter().map(|p| p.0)));
+    let (y0, y1) = range(series.iter().flat_map(|s| s.2.iter().map(|p| p.1)));
+    let mut chart = ChartBuilder::on(&root)
+        .caption(caption, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(t0.max(0.0)..t1, y0..y1)
+        .map_err(|e| plot_err(path, e))?;
+    chart
+        .configure_mesh()
+        .x_desc("t (s)")
+        .y_desc(y_desc)
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    for (name, color, pts) in series {
+        let c = *color;
+        chart
+            .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))
+            .map_err(|e| plot_err(path, e))?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    root.present().map_err(|e| plot_err(path, e))?;
+    Ok(())
+}
+
+const DARK_GREEN: RGBColor = RGBColor(0, 140, 0);
+const LIGHT_RED: RGBColor = RGBColor(240, 150, 150);
+const LIGHT_BLUE: RGBColor = RGBColor(150, 150, 240);
+const LIGHT_GREEN: RGBColor = RGBColor(150, 220, 150);
+
+/// Figs. 6/9-11: tracking errors against time (true, and the estimate the SMC used).
+pub fn errors(path: &Path, rows: &[LogRow], title: &str) -> Result<(), OutputError> {
+    let s = |k: usize, est: bool| -> Vec<(f64, f64)> {
+        rows.iter()
+            .map(|r| (r.t, if est { r.e[k] } else { r.e_true[k] }))
+            .collect()
+    };
+    let estimated = rows.iter().any(|r| r.e != r.e_true);
+    let mut series = vec![
+        ("e1 (m)", RED, s(0, false)),
+        ("e2 (m)", BLUE, s(1, false)),
+        ("e3 (rad)", DARK_GREEN, s(2, false)),
+    ];
+    if estimated {
+        series.insert(0, ("e1 estimated", LIGHT_RED, s(0, true)));
+        series.insert(1, ("e2 estimated", LIGHT_BLUE, s(1, true)));
+        series.insert(2, ("e3 estimated", LIGHT_GREEN, s(2, true)));
+    }
+    time_chart(path, &format!("{title}: tracking errors"), "error", &series)
+}
+
+/// Fig. 7: wheel speeds, commanded and measured.
+pub fn wheels(path: &Path, rows: &[LogRow], title: &str) -> Result<(), OutputError> {
+    let s = |f: &dyn Fn(&LogRow) -> f64| rows.iter().map(|r| (r.t, f(r))).collect::<Vec<_>>();
+    let series = vec![
+        ("right commanded", RED, s(&|r| r.w_cmd[0])),
+        ("left commanded", BLUE, s(&|r| r.w_cmd[1])),
+        ("right measured", LIGHT_RED, s(&|r| r.w_meas[0])),
+        ("left measured", LIGHT_BLUE, s(&|r| r.w_meas[1])),
+    ];
+    time_chart(
+        path,
+        &format!("{title}: wheel velocities"),
+        "wheel speed (rad/s)",
+        &series,
+    )
+}
+
+/// Fig. 12: ratio of the SMC's linear and angular velocity. Points with |w| < 1e-3 rad/s
+/// are left out (the ratio is unbounded there).
+pub fn v_over_w(path: &Path, rows: &[LogRow], title: &str) -> Result<(), OutputError> {
+    let pts: Vec<(f64, f64)> = rows
+        .iter()
+        .filter(|r| r.w.abs() > 1e-3)
+        .map(|r| (r.t, r.v / r.w))
+        .collect();
+    time_chart(
+        path,
+        &format!("{title}: v / w"),
+        "v / w (m)",
+        &[("v / w", BLUE, pts)],
+    )
+}

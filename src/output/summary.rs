@@ -1,0 +1,221 @@
+//! `summary.json`: the figures of merit of one run.
+
+use serde::Serialize;
+
+use super::log::LogRow;
+
+/// Settling band on |e1_true| and |e2_true|, m.
+pub const SETTLE_BAND_M: f64 = 0.02;
+/// Settling band on |e3_true|, rad.
+pub const SETTLE_BAND_RAD: f64 = 0.02;
+/// |slip| above this counts as slipping.
+pub const SLIP_THRESHOLD: f64 = 0.05;
+
+/// The summary of a run. Keys are a public contract: later versions add keys, never rename.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Seed of the run.
+    pub seed: u64,
+    /// Simulated duration, s.
+    pub duration: f64,
+    /// Plant model.
+    pub plant: String,
+    /// Sensor model.
+    pub sensors: String,
+    /// How the run ended: ok, lost, left_floor, diverged.
+    pub outcome: String,
+    /// First time after which |e1_true|, |e2_true| < 0.02 m and |e3_true| < 0.02 rad hold
+    /// until the end, s; `null` if never.
+    pub settle_time: Option<f64>,
+    /// RMS of e1_true over the run, m.
+    pub rms_e1: f64,
+    /// RMS of e2_true over the run, m.
+    pub rms_e2: f64,
+    /// RMS of e3_true over the run, rad.
+    pub rms_e3: f64,
+    /// Max |e1_true|, m.
+    pub max_abs_e1: f64,
+    /// Max |e2_true|, m.
+    pub max_abs_e2: f64,
+    /// Max |e3_true|, rad.
+    pub max_abs_e3: f64,
+    /// Max |e2_true| from the settle time on, m; `null` if never settled.
+    pub max_abs_e2_after_settle: Option<f64>,
+    /// Distance of the robot centre from the circle at the end, m.
+    pub final_radius_error: f64,
+    /// Errors (e1_true, e2_true, e3_true) at the end.
+    pub final_errors: [f64; 3],
+    /// Max |e_i - e_i_true| of the estimate over the run (m, m, rad).
+    pub max_estimate_error: [f64; 3],
+    /// Simulated time in which no sensor saw the line, s.
+    pub time_line_lost: f64,
+    /// Simulated time with the wheel command clamped, s.
+    pub time_clamped: f64,
+    /// Max |slip| of either wheel.
+    pub max_slip: f64,
+    /// Simulated time with |slip| > 0.05 on either wheel, s.
+    pub time_slipping: f64,
+    /// Control ticks per estimator mode, `(mode, count)` in first-use order.
+    pub estimate_modes: Vec<(String, usize)>,
+    /// Warnings raised during the run (e.g. Assumption 1 not holding at t = 0).
+    pub warnings: Vec<String>,
+    /// Graphics adapter used (camera sensing only), else `null`.
+    pub adapter: Option<serde_json::Value>,
+    /// pixytrack version.
+    pub version: String,
+    /// Control ticks logged.
+    pub ticks: usize,
+    /// Physics steps taken.
+    pub steps: u64,
+    /// Wall-clock time of the run, s.
+    pub wall_time: f64,
+    /// Simulated seconds per wall-clock second.
+    pub real_time_factor: f64,
+}
+
+/// Figures computed from the rows alone.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Metrics {
+    /// See [`Summary::settle_time`].
+    pub settle_time: Option<f64>,
+    /// RMS of the true errors.
+    pub rms: [f64; 3],
+    /// Max |true error|.
+    pub max_abs: [f64; 3],
+    /// See [`Summary::max_abs_e2_after_settle`].
+    pub max_abs_e2_after_settle: Option<f64>,
+    /// Max |estimate - truth|.
+    pub max_estimate_error: [f64; 3],
+    /// Time with no sensor seeing the line, s.
+    pub time_line_lost: f64,
+    /// Time clamped, s.
+    pub time_clamped: f64,
+    /// Max |slip|.
+    pub max_slip: f64,
+    /// Time slipping, s.
+    pub time_slipping: f64,
+    /// Ticks per mode.
+    pub modes: Vec<(String, usize)>,
+}
+
+/// Whether a row is inside the settling band.
+fn settled(r: &LogRow) -> bool {
+    r.e_true[0].abs() < SETTLE_BAND_M
+        && r.e_true[1].abs() < SETTLE_BAND_M
+        && r.e_true[2].abs() < SETTLE_BAND_RAD
+}
+
+impl Metrics {
+    /// Computes the metrics of a run's rows (one per control tick, `period` s apart).
+    pub fn of(rows: &[LogRow], period: f64) -> Self {
+        let mut m = Metrics::default();
+        if rows.is_empty() {
+            return m;
+        }
+        let n = rows.len() as f64;
+        for r in rows {
+            for k in 0..3 {
+                m.rms[k] += r.e_true[k] * r.e_true[k];
+                m.max_abs[k] = m.max_abs[k].max(r.e_true[k].abs());
+                m.max_estimate_error[k] = m.max_estimate_error[k].max((r.e[k] - r.e_true[k]).abs());
+            }
+            if r.sensors_valid == 0 {
+                m.time_line_lost += period;
+            }
+            if r.clamped {
+                m.time_clamped += period;
+            }
+            let slip = r.slip[0].abs().max(r.slip[1].abs());
+            m.max_slip = m.max_slip.max(slip);
+            if slip > SLIP_THRESHOLD {
+                m.time_slipping += period;
+            }
+            match m.modes.iter_mut().find(|(k, _)| k == r.estimate_mode) {
+                Some((_, c)) => *c += 1,
+                None => m.modes.push((r.estimate_mode.to_string(), 1)),
+            }
+        }
+        for k in 0..3 {
+            m.rms[k] = (m.rms[k] / n).sqrt();
+        }
+        // The settle index: one past the last row outside the band.
+        let settle_idx = match rows.iter().rposition(|r| !settled(r)) {
+            None => Some(0),
+            Some(i) if i + 1 < rows.len() => Some(i + 1),
+            Some(_) => None,
+        };
+        if let Some(i) = settle_idx {
+            m.settle_time = Some(rows[i].t);
+            m.max_abs_e2_after_settle = Some(
+                rows[i..]
+                    .iter()
+                    .map(|r| r.e_true[1].abs())
+                    .fold(0.0, f64::max),
+            );
+        }
+        m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(t: f64, e: [f64; 3]) -> LogRow {
+        LogRow {
+            t,
+            x: 0.0,
+            y: 0.0,
+            theta: 0.0,
+            x_cam: 0.0,
+            y_cam: 0.0,
+            e,
+            e_true: e,
+            s: [0.0; 3],
+            v: 0.0,
+            w: 0.0,
+            w_cmd: [0.0; 2],
+            clamped: false,
+            w_meas: [0.0; 2],
+            v_true: 0.0,
+            w_true: 0.0,
+            slip: [0.0; 2],
+            lat_slip: [0.0; 2],
+            mu: [0.8; 2],
+            encoder: [0; 2],
+            odo: [0.0; 3],
+            center_r: [0.0; 2],
+            radius_fit: None,
+            sensors_valid: 7,
+            estimate_mode: "truth",
+            segments: [None, None, None],
+        }
+    }
+
+    #[test]
+    fn settle_time_is_first_time_staying_in_band() {
+        let rows = vec![
+            row(0.0, [0.5, 0.0, 0.0]),
+            row(1.0, [0.01, 0.0, 0.0]),
+            row(2.0, [0.03, 0.0, 0.0]),
+            row(3.0, [0.01, 0.015, 0.0]),
+            row(4.0, [0.0, 0.01, 0.0]),
+        ];
+        let m = Metrics::of(&rows, 1.0);
+        assert_eq!(m.settle_time, Some(3.0));
+        assert_eq!(m.max_abs_e2_after_settle, Some(0.015));
+        assert_eq!(m.max_abs[0], 0.5);
+    }
+
+    #[test]
+    fn never_settled_is_none() {
+        let rows = vec![row(0.0, [0.0; 3]), row(1.0, [0.0, 0.0, 0.5])];
+        let m = Metrics::of(&rows, 1.0);
+        assert_eq!(m.settle_time, None);
+        assert_eq!(m.max_abs_e2_after_settle, None);
+        let rows = vec![row(0.0, [0.0; 3]), row(1.0, [0.0; 3])];
+        assert_eq!(Metrics::of(&rows, 1.0).settle_time, Some(0.0));
+    }
+}

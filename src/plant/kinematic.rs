@@ -1,0 +1,161 @@
+//! The paper's kinematic plant: eq (10) integrated exactly.
+//!
+//! Eq (10) describes the tracking point O_cam = (0, R) in {R}; it is the unicycle
+//! x' = v cos(theta), y' = v sin(theta), theta' = w of the robot centre seen from a point
+//! offset by R to the left. With (v, w) held over a step the unicycle moves along a circular
+//! arc, which is integrated in closed form (no Euler error), and O_cam follows from the pose.
+//! Wheels follow their targets instantly and never slip. Since the arc is exact for any
+//! length, a hold of n steps is integrated as one arc of n dt (`step_many`); encoders and
+//! odometry are then updated once per hold, as a robot reading its encoders at the control
+//! rate would.
+
+use super::{encoder_count, Odometry, Plant, PlantError, PlantState};
+use crate::config::Scenario;
+use crate::track::{wrap_angle, Pose};
+
+/// Eq (10) integrated exactly with wheels that follow their targets instantly.
+#[derive(Debug, Clone)]
+pub struct KinematicPlant {
+    r: f64,
+    b: f64,
+    cpr: u32,
+    target: [f64; 2],
+    wheel_angle: [f64; 2],
+    mu: f64,
+    odo: Odometry,
+    state: PlantState,
+}
+
+impl KinematicPlant {
+    /// A plant at the scenario's start pose.
+    pub fn new(sc: &Scenario) -> Self {
+        let pose = Pose::start_of(sc);
+        let r = sc.robot.wheel_radius;
+        let b = sc.robot.half_track;
+        let cpr = sc.motors.encoder_cpr;
+        let mu = sc.floor.mu;
+        Self {
+            r,
+            b,
+            cpr,
+            target: [0.0, 0.0],
+            wheel_angle: [0.0, 0.0],
+            mu,
+            odo: Odometry::new(pose, [0, 0], r, cpr, b),
+            state: PlantState {
+                pose,
+                odometry: pose,
+                mu: [mu, mu],
+                ..PlantState::default()
+            },
+        }
+    }
+}
+
+/// Exact unicycle step: the pose after moving at (v, w) for `dt` from `p`.
+pub fn unicycle_arc(p: Pose, v: f64, w: f64, dt: f64) -> Pose {
+    let th1 = p.theta + w * dt;
+    let (x, y) = if (w * dt).abs() < 1e-9 {
+        // Second-order series of the arc for a (nearly) straight step.
+        let mid = p.theta + 0.5 * w * dt;
+        (p.x + v * dt * mid.cos(), p.y + v * dt * mid.sin())
+    } else {
+        (
+            p.x + v / w * (th1.sin() - p.theta.sin()),
+            p.y - v / w * (th1.cos() - p.theta.cos()),
+        )
+    };
+    Pose::new(x, y, wrap_angle(th1))
+}
+
+impl Plant for KinematicPlant {
+    fn set_wheel_targets(&mut self, right: f64, left: f64) {
+        self.target = [right, left];
+    }
+
+    fn step(&mut self, dt: f64) -> Result<(), PlantError> {
+        self.step_many(dt, 1)
+    }
+
+    fn step_many(&mut self, dt: f64, n: u64) -> Result<(), PlantError> {
+        let dt = dt * n as f64;
+        let [wr, wl] = self.target;
+        // Inverse of eq (11): v = r (wr + wl) / 2, w = r (wr - wl) / (2 b).
+        let v = self.r * (wr + wl) / 2.0;
+        let w = self.r * (wr - wl) / (2.0 * self.b);
+        let pose = unicycle_arc(self.state.pose, v, w, dt);
+        if !(pose.x.is_finite() && pose.y.is_finite() && pose.theta.is_finite()) {
+            return Err(PlantError::Diverged {
+                t: self.state.t + dt,
+            });
+        }
+        self.wheel_angle[0] += wr * dt;
+        self.wheel_angle[1] += wl * dt;
+        let enc = [
+            encoder_count(self.wheel_angle[0], self.cpr),
+            encoder_count(self.wheel_angle[1], self.cpr),
+        ];
+        let odometry = self.odo.update(enc);
+        self.state = PlantState {
+            t: self.state.t + dt,
+            pose,
+            v,
+            w,
+            wheel_speed: [wr, wl],
+            encoder: enc,
+            slip: [0.0, 0.0],
+            lateral_slip: [0.0, 0.0],
+            mu: [self.mu, self.mu],
+            odometry,
+        };
+        Ok(())
+    }
+
+    fn state(&self) -> &PlantState {
+        &self.state
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn arc_is_exact_for_a_full_circle() {
+        // v = 1 m/s, w = 1 rad/s: a circle of radius 1; after 2 pi s the pose is back.
+        let mut p = Pose::new(0.0, 0.0, 0.0);
+        let n = 1000;
+        let dt = std::f64::consts::TAU / n as f64;
+        for _ in 0..n {
+            p = unicycle_arc(p, 1.0, 1.0, dt);
+        }
+        assert!(p.x.abs() < 1e-9 && p.y.abs() < 1e-9 && p.theta.abs() < 1e-9);
+        // One big step equals many small ones (closed form, no integration error).
+        let q = unicycle_arc(Pose::new(0.0, 0.0, 0.0), 1.0, 1.0, 1.0);
+        assert!((q.x - 1f64.sin()).abs() < 1e-12 && (q.y - (1.0 - 1f64.cos())).abs() < 1e-12);
+    }
+
+    #[test]
+    fn eq_10_tracking_point_velocity() {
+        // Finite difference of O_cam = p + R(-sin, cos) matches eq (10):
+        // [x', y', th'] = [[cos, -R cos], [sin, -R sin], [0, 1]] [v, w].
+        let big_r = 1.0;
+        let (v, w) = (0.7, 0.4);
+        let p0 = Pose::new(1.0, 0.5, 0.3);
+        let h = 1e-6;
+        let p1 = unicycle_arc(p0, v, w, h);
+        let ocam = |p: Pose| [p.x - big_r * p.theta.sin(), p.y + big_r * p.theta.cos()];
+        let (a, b) = (ocam(p0), ocam(p1));
+        let vx = (b[0] - a[0]) / h;
+        let vy = (b[1] - a[1]) / h;
+        let th = p0.theta;
+        assert!(
+            (vx - (th.cos() * v - big_r * th.cos() * w)).abs() < 1e-5,
+            "{vx}"
+        );
+        assert!(
+            (vy - (th.sin() * v - big_r * th.sin() * w)).abs() < 1e-5,
+            "{vy}"
+        );
+    }
+}

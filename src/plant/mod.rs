@@ -1,0 +1,169 @@
+//! The robot's motion: the `Plant` trait and its implementations.
+//!
+//! A plant takes wheel-speed targets (eq (11)'s output, rad/s) and advances by fixed steps;
+//! it reports ground truth and what on-board sensors measure (wheel speeds, encoder counts).
+
+use serde::Serialize;
+
+use crate::config::{PlantModel, Scenario};
+use crate::track::{wrap_angle, Pose};
+
+pub mod kinematic;
+
+pub use kinematic::KinematicPlant;
+
+/// Failures of a plant at run time.
+#[derive(Debug, thiserror::Error)]
+pub enum PlantError {
+    /// The state became NaN or infinite.
+    #[error("the plant state diverged (non-finite pose) at t = {t} s")]
+    Diverged {
+        /// Simulated time, s.
+        t: f64,
+    },
+    /// A plant model that this build cannot create.
+    #[error("plant model `{0}` is not available: {1}")]
+    Unavailable(String, String),
+}
+
+/// What a plant reports after each step. Index 0 is the right wheel, 1 the left.
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+pub struct PlantState {
+    /// Simulated time, s.
+    pub t: f64,
+    /// Ground-truth pose of the robot centre in {G}.
+    pub pose: Pose,
+    /// Ground-truth forward speed of the robot centre, m/s.
+    pub v: f64,
+    /// Ground-truth yaw rate, rad/s.
+    pub w: f64,
+    /// Measured wheel angular speeds (right, left), rad/s.
+    pub wheel_speed: [f64; 2],
+    /// Encoder counts (right, left), quantised.
+    pub encoder: [i64; 2],
+    /// Longitudinal slip (right, left): (r w - v_contact) / max(|r w|, |v_contact|, eps).
+    pub slip: [f64; 2],
+    /// Lateral slip speed of each wheel's contact point, m/s.
+    pub lateral_slip: [f64; 2],
+    /// Friction coefficient under each wheel.
+    pub mu: [f64; 2],
+    /// Dead-reckoned pose from the encoder counts.
+    pub odometry: Pose,
+}
+
+/// A robot plant: wheel-speed targets in, fixed steps, state out.
+pub trait Plant: Send {
+    /// Sets the wheel angular-speed targets (right, left), rad/s, held until the next call.
+    fn set_wheel_targets(&mut self, right: f64, left: f64);
+    /// Advances the simulation by `dt` seconds.
+    fn step(&mut self, dt: f64) -> Result<(), PlantError>;
+    /// Advances by `n` steps of `dt` seconds with the targets held; plants whose motion has
+    /// a closed form over a hold may do it at once.
+    fn step_many(&mut self, dt: f64, n: u64) -> Result<(), PlantError> {
+        for _ in 0..n {
+            self.step(dt)?;
+        }
+        Ok(())
+    }
+    /// The current state.
+    fn state(&self) -> &PlantState;
+}
+
+/// Creates the plant a scenario selects.
+pub fn create(sc: &Scenario) -> Result<Box<dyn Plant>, PlantError> {
+    match sc.plant.model {
+        PlantModel::Kinematic => Ok(Box::new(KinematicPlant::new(sc))),
+        PlantModel::Rapier => Err(PlantError::Unavailable(
+            "rapier".into(),
+            "the rapier3d plant is not built yet; use plant.model = \"kinematic\"".into(),
+        )),
+    }
+}
+
+/// Slip ratio along the rolling direction: (r w - v_contact) / max(|r w|, |v_contact|, eps);
+/// 0 for pure rolling, +1 for a wheel spinning in place, -1 for a locked wheel sliding.
+pub fn slip_ratio(rim_speed: f64, contact_speed: f64) -> f64 {
+    let den = rim_speed.abs().max(contact_speed.abs()).max(1e-3);
+    (rim_speed - contact_speed) / den
+}
+
+/// Differential-drive dead reckoning from encoder counts (the standard midpoint update).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Odometry {
+    pose: Pose,
+    last: [i64; 2],
+    /// Metres of wheel travel per encoder count.
+    m_per_count: f64,
+    half_track: f64,
+}
+
+impl Odometry {
+    /// Starts at `pose` with the encoders reading `counts`.
+    pub fn new(pose: Pose, counts: [i64; 2], wheel_radius: f64, cpr: u32, half_track: f64) -> Self {
+        Self {
+            pose,
+            last: counts,
+            m_per_count: std::f64::consts::TAU * wheel_radius / f64::from(cpr.max(1)),
+            half_track,
+        }
+    }
+
+    /// Integrates the counts read now; returns the new pose.
+    pub fn update(&mut self, counts: [i64; 2]) -> Pose {
+        let dr = (counts[0] - self.last[0]) as f64 * self.m_per_count;
+        let dl = (counts[1] - self.last[1]) as f64 * self.m_per_count;
+        self.last = counts;
+        let ds = 0.5 * (dr + dl);
+        let dth = (dr - dl) / (2.0 * self.half_track);
+        let mid = self.pose.theta + 0.5 * dth;
+        self.pose.x += ds * mid.cos();
+        self.pose.y += ds * mid.sin();
+        self.pose.theta = wrap_angle(self.pose.theta + dth);
+        self.pose
+    }
+
+    /// The current dead-reckoned pose.
+    pub fn pose(&self) -> Pose {
+        self.pose
+    }
+}
+
+/// Encoder count of a wheel that has turned `angle` rad: floor(angle / 2 pi * cpr).
+pub fn encoder_count(angle: f64, cpr: u32) -> i64 {
+    (angle / std::f64::consts::TAU * f64::from(cpr)).floor() as i64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slip_ratio_limits() {
+        assert_eq!(slip_ratio(1.0, 1.0), 0.0);
+        assert_eq!(slip_ratio(1.0, 0.0), 1.0);
+        assert_eq!(slip_ratio(0.0, 1.0), -1.0);
+        assert!((slip_ratio(1.0, 0.8) - 0.2).abs() < 1e-12);
+        assert_eq!(slip_ratio(0.0, 0.0), 0.0);
+    }
+
+    #[test]
+    fn odometry_straight_and_spin() {
+        let cpr = 1000;
+        let r = 0.05;
+        let mut o = Odometry::new(Pose::default(), [0, 0], r, cpr, 0.2);
+        // One revolution of both wheels: 2 pi r forward.
+        let p = o.update([1000, 1000]);
+        assert!((p.x - std::f64::consts::TAU * r).abs() < 1e-12 && p.y.abs() < 1e-12);
+        // Opposite quarter turns of the wheels: spin of (2 * pi r / 4) * 2 / (2 b).
+        let mut o = Odometry::new(Pose::default(), [0, 0], r, cpr, 0.2);
+        let p = o.update([250, -250]);
+        let want = std::f64::consts::TAU * r / 4.0 / 0.2;
+        assert!((p.theta - want).abs() < 1e-12 && p.x.abs() < 1e-12);
+    }
+
+    #[test]
+    fn encoder_quantises_down() {
+        assert_eq!(encoder_count(std::f64::consts::TAU * 0.9999, 100), 99);
+        assert_eq!(encoder_count(-0.001, 100), -1);
+    }
+}

@@ -1,0 +1,212 @@
+//! `geometric` sensing: what three ideal Pixy2s would report, then the paper's estimator.
+//!
+//! Each camera looks straight down, so its image is a scaled, mirrored copy of its ground
+//! footprint (w x l); the painted line's centreline is intersected with the footprint
+//! rectangle in the sensor frame {Ci}, the arc that reaches lowest in the image is the one
+//! the Pixy2 would pick as its main vector (tail A = its lower end, head B = the other end),
+//! and C is the midpoint of A and B, as the camera reports it.
+
+use super::{Reading, Sensing, SensingError};
+use crate::config::Scenario;
+use crate::estimate::{Estimator, Segment};
+use crate::plant::PlantState;
+use crate::track::{Pose, SensorRig};
+
+/// Ideal Pixy2 segments fed to the paper's estimator.
+#[derive(Debug, Clone)]
+pub struct GeometricSensing {
+    rig: SensorRig,
+    center: [f64; 2],
+    radius: f64,
+    min_len: f64,
+    estimator: Estimator,
+}
+
+impl GeometricSensing {
+    /// Geometric sensing of a scenario's circle and rig.
+    pub fn new(sc: &Scenario) -> Self {
+        let rig = SensorRig::of(sc);
+        Self {
+            rig,
+            center: sc.track.center,
+            radius: sc.track.radius,
+            min_len: sc.track.line_width,
+            estimator: Estimator::new(
+                rig,
+                sc.track.radius,
+                sc.estimator.chord_correction,
+                Some(sc.track.center),
+            ),
+        }
+    }
+
+    /// The segments the three sensors see at a pose.
+    pub fn segments(&self, pose: &Pose) -> [Option<Segment>; 3] {
+        let c_r = pose.to_robot(self.center);
+        std::array::from_fn(|i| {
+            let c = self.rig.robot_to_sensor(i, c_r);
+            visible_segment(c, self.radius, self.rig.footprint, self.min_len)
+        })
+    }
+}
+
+impl Sensing for GeometricSensing {
+    fn sense(&mut self, t: f64, state: &PlantState) -> Result<Reading, SensingError> {
+        let segments = self.segments(&state.pose);
+        let estimate = self.estimator.estimate(&segments, &state.odometry);
+        Ok(Reading {
+            t,
+            estimate,
+            segments,
+        })
+    }
+}
+
+/// The arc of the circle (centre `c`, radius `r`, in {Ci}) inside the rectangle
+/// [0, w] x [0, l] that reaches lowest in the image, as a segment (tail = lower end), or
+/// `None` when no arc of chord at least `min_len` is inside.
+pub fn visible_segment(c: [f64; 2], r: f64, fp: [f64; 2], min_len: f64) -> Option<Segment> {
+    let [w, l] = fp;
+    let inside = |p: [f64; 2]| {
+        let eps = 1e-12;
+        p[0] >= -eps && p[0] <= w + eps && p[1] >= -eps && p[1] <= l + eps
+    };
+    let at = |a: f64| [c[0] + r * a.cos(), c[1] + r * a.sin()];
+    // Angles where the circle crosses the rectangle's edges.
+    let mut angles: Vec<f64> = Vec::new();
+    for (axis, value) in [(0usize, 0.0), (0, w), (1, 0.0), (1, l)] {
+        let d = value - c[axis];
+        if d.abs() > r {
+            continue;
+        }
+        let base = if axis == 0 {
+            (d / r).acos()
+        } else {
+            (d / r).asin()
+        };
+        let cands = if axis == 0 {
+            [base, -base]
+        } else {
+            [base, std::f64::consts::PI - base]
+        };
+        for a in cands {
+            if inside(at(a)) {
+                angles.push(a.rem_euclid(std::f64::consts::TAU));
+            }
+        }
+    }
+    angles.sort_by(f64::total_cmp);
+    angles.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
+    if angles.len() < 2 {
+        return None;
+    }
+    let mut best: Option<Segment> = None;
+    let mut best_low = f64::NEG_INFINITY;
+    let n = angles.len();
+    for k in 0..n {
+        let a0 = angles[k];
+        let mut a1 = angles[(k + 1) % n];
+        if a1 <= a0 {
+            a1 += std::f64::consts::TAU;
+        }
+        if !inside(at(0.5 * (a0 + a1))) {
+            continue;
+        }
+        let (p0, p1) = (at(a0), at(a1));
+        if (p1[0] - p0[0]).hypot(p1[1] - p0[1]) < min_len {
+            continue;
+        }
+        let (tail, head) = if p0[1] >= p1[1] { (p0, p1) } else { (p1, p0) };
+        if tail[1] > best_low {
+            best_low = tail[1];
+            best = Some(Segment::from_ends(tail, head));
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimate::true_errors;
+
+    #[test]
+    fn vertical_line_through_the_middle() {
+        // A huge circle approximates a vertical line x = 0.2 across a 0.5 x 0.3 footprint.
+        let r = 1.0e4;
+        let s = visible_segment([0.2 - r, 0.15], r, [0.5, 0.3], 0.01).unwrap();
+        assert!(
+            (s.a[0] - 0.2).abs() < 1e-5 && (s.a[1] - 0.3).abs() < 1e-5,
+            "{s:?}"
+        );
+        assert!((s.b[0] - 0.2).abs() < 1e-5 && s.b[1].abs() < 1e-5, "{s:?}");
+        assert!((s.c[1] - 0.15).abs() < 1e-5);
+    }
+
+    #[test]
+    fn nothing_outside() {
+        assert!(visible_segment([5.0, 5.0], 1.0, [0.5, 0.3], 0.01).is_none());
+    }
+
+    #[test]
+    fn geometric_agrees_with_truth_on_the_circle() {
+        let sc = Scenario::default();
+        let mut g = GeometricSensing::new(&sc);
+        // Robot on the circle, heading tangentially (counter-clockwise), at several angles.
+        for k in 0..12 {
+            let phi = k as f64 * 0.5;
+            let pose = Pose::new(
+                2.0 + phi.cos(),
+                2.0 + phi.sin(),
+                phi + std::f64::consts::FRAC_PI_2,
+            );
+            let st = PlantState {
+                pose,
+                odometry: pose,
+                ..PlantState::default()
+            };
+            let r = g.sense(0.0, &st).unwrap();
+            let (e_true, _) = true_errors(&pose, [2.0, 2.0], 1.0);
+            assert_eq!(r.estimate.sensors_valid, 0b111);
+            assert!(
+                (r.estimate.e[0] - e_true[0]).abs() < 0.02,
+                "{:?}",
+                r.estimate.e
+            );
+            assert!(
+                (r.estimate.e[1] - e_true[1]).abs() < 0.02,
+                "{:?}",
+                r.estimate.e
+            );
+            assert!(
+                (r.estimate.e[2] - e_true[2]).abs() < 0.02,
+                "{:?}",
+                r.estimate.e
+            );
+        }
+    }
+
+    #[test]
+    fn paper_estimator_is_biased_by_the_sagitta() {
+        // Without the chord correction the fit through three chord midpoints is off by about
+        // 3 cm in e2 on the circle (measured: -0.0278 m for the default rig); with it, exact.
+        let mut sc = Scenario::default();
+        let pose = Pose::new(2.0, 1.0, 0.0);
+        let st = PlantState {
+            pose,
+            odometry: pose,
+            ..PlantState::default()
+        };
+        sc.estimator.chord_correction = false;
+        let raw = GeometricSensing::new(&sc).sense(0.0, &st).unwrap();
+        sc.estimator.chord_correction = true;
+        let fixed = GeometricSensing::new(&sc).sense(0.0, &st).unwrap();
+        assert!(
+            raw.estimate.e[1] < -0.02 && raw.estimate.e[1] > -0.04,
+            "{:?}",
+            raw.estimate.e
+        );
+        assert!(fixed.estimate.e[1].abs() < 1e-9, "{:?}", fixed.estimate.e);
+        assert!(fixed.estimate.e[0].abs() < 1e-9 && fixed.estimate.e[2].abs() < 1e-9);
+    }
+}

@@ -1,0 +1,65 @@
+//! Sensing: from the plant's state to the tracking errors the controller sees.
+//!
+//! `truth` reads the errors off the ground-truth pose (the paper's own simulation);
+//! `geometric` reports what three ideal Pixy2s would see and runs the paper's estimator;
+//! `camera` (rendered frames + extractor) plugs in behind the same trait.
+
+use serde::Serialize;
+
+use crate::config::{Scenario, SensorModel};
+use crate::estimate::{Estimate, Segment};
+use crate::plant::PlantState;
+
+pub mod geometric;
+pub mod truth;
+
+pub use geometric::GeometricSensing;
+pub use truth::TruthSensing;
+
+/// Failures of a sensing model.
+#[derive(Debug, thiserror::Error)]
+pub enum SensingError {
+    /// A model this build cannot create.
+    #[error("sensor model `{0}` is not available: {1}")]
+    Unavailable(String, String),
+    /// A failure inside the model (e.g. rendering).
+    #[error("{0}")]
+    Failed(String),
+}
+
+/// One frame of sensing: the estimate and what each sensor reported.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Reading {
+    /// Simulated time of the exposure, s.
+    pub t: f64,
+    /// Errors, centre, mode and validity bits.
+    pub estimate: Estimate,
+    /// Per sensor: the segment it reported in its frame {Ci} (m), if any.
+    pub segments: [Option<Segment>; 3],
+}
+
+/// A sensing model: called at each camera frame with the plant's current state.
+pub trait Sensing: Send {
+    /// Senses the line at simulated time `t` (s).
+    fn sense(&mut self, t: f64, state: &PlantState) -> Result<Reading, SensingError>;
+    /// Name of the graphics adapter used, if any (for logs and summaries).
+    fn adapter(&self) -> Option<serde_json::Value> {
+        None
+    }
+    /// Accumulated time per internal stage, `(name, seconds)`, for benchmarks.
+    fn stage_times(&self) -> Vec<(&'static str, f64)> {
+        Vec::new()
+    }
+}
+
+/// Creates the sensing model a scenario selects.
+pub fn create(sc: &Scenario) -> Result<Box<dyn Sensing>, SensingError> {
+    match sc.sensors.model {
+        SensorModel::Truth => Ok(Box::new(TruthSensing::new(sc))),
+        SensorModel::Geometric => Ok(Box::new(GeometricSensing::new(sc))),
+        SensorModel::Camera => Err(SensingError::Unavailable(
+            "camera".into(),
+            "rendered-camera sensing is not built yet; use sensors.model = \"geometric\"".into(),
+        )),
+    }
+}

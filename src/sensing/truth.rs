@@ -1,0 +1,49 @@
+//! `truth` sensing: the errors of eq (12) read off the ground-truth pose.
+
+use super::{GeometricSensing, Reading, Sensing, SensingError};
+use crate::config::Scenario;
+use crate::estimate::{true_errors, Estimate, EstimateMode};
+use crate::plant::PlantState;
+
+/// Ground-truth errors: the circle centre in {R} gives e1 = x_line, e2 = y_line - R;
+/// e3 = counter-clockwise tangent at the nearest point of the circle - theta.
+/// The segments ideal sensors would see are reported too (for the log), but not used.
+#[derive(Debug, Clone)]
+pub struct TruthSensing {
+    center: [f64; 2],
+    radius: f64,
+    ideal: GeometricSensing,
+}
+
+impl TruthSensing {
+    /// Truth sensing of a scenario's circle.
+    pub fn new(sc: &Scenario) -> Self {
+        Self {
+            center: sc.track.center,
+            radius: sc.track.radius,
+            ideal: GeometricSensing::new(sc),
+        }
+    }
+}
+
+impl Sensing for TruthSensing {
+    fn sense(&mut self, t: f64, state: &PlantState) -> Result<Reading, SensingError> {
+        let (e, c) = true_errors(&state.pose, self.center, self.radius);
+        let segments = self.ideal.segments(&state.pose);
+        let sensors_valid = segments
+            .iter()
+            .enumerate()
+            .fold(0u8, |v, (i, s)| v | (u8::from(s.is_some()) << i));
+        Ok(Reading {
+            t,
+            estimate: Estimate {
+                e,
+                center_r: c,
+                radius_fit: None,
+                mode: EstimateMode::Truth,
+                sensors_valid,
+            },
+            segments,
+        })
+    }
+}
