@@ -474,7 +474,7 @@ mod tests {
     proptest! {
         #[test]
         fn eq_5_recovers_circle(cx in -5.0f64..5.0, cy in -5.0f64..5.0, r in 0.1f64..5.0,
-                                a in 0.0f64..6.28, da in 0.3f64..2.0, db in 0.3f64..2.0) {
+                                a in 0.0f64..std::f64::consts::TAU, da in 0.3f64..2.0, db in 0.3f64..2.0) {
             let p = |t: f64| [cx + r * t.cos(), cy + r * t.sin()];
             let c = circle_through_three(p(a), p(a + da), p(a + da + db)).unwrap();
             prop_assert!((c[0] - cx).abs() < 1e-6 * (1.0 + r) && (c[1] - cy).abs() < 1e-6 * (1.0 + r));
@@ -488,7 +488,7 @@ mod tests {
         }
 
         #[test]
-        fn frames_round_trip(x in -5.0f64..5.0, y in -5.0f64..5.0, th in -3.14f64..3.14,
+        fn frames_round_trip(x in -5.0f64..5.0, y in -5.0f64..5.0, th in -std::f64::consts::PI..std::f64::consts::PI,
                              q in arb_point(), i in 0usize..3) {
             let pose = Pose::new(x, y, th);
             let rig = SensorRig::new(&Sensors::default(), 1.0);

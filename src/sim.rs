@@ -367,8 +367,10 @@ mod tests {
 
     #[test]
     fn one_row_per_control_tick() {
-        let mut sc = Scenario::default();
-        sc.duration = 1.0;
+        let sc = Scenario {
+            duration: 1.0,
+            ..Scenario::default()
+        };
         let mut sim = Simulation::new(&sc).unwrap();
         let rows = sim.run_to_end().unwrap();
         // Ticks at k / 60 s for k = 0..=60.
