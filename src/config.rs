@@ -637,7 +637,7 @@ impl Scenario {
                 ConfigError::Invalid {
                     file: file.to_string(),
                     key,
-                    msg: e.into_inner().to_string(),
+                    msg: one_line(&e.into_inner().to_string()),
                 }
             })?;
         sc.validate().map_err(|(key, msg)| ConfigError::Invalid {
@@ -799,6 +799,15 @@ impl Scenario {
         v.positive("render.video_fps", rc.video_fps);
         v.result()
     }
+}
+
+/// A parser message on one line, without the trailing "in `key`" that repeats the key.
+fn one_line(msg: &str) -> String {
+    msg.lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with("in `"))
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 /// Collects the first range failure.

@@ -58,6 +58,13 @@ pub fn summarize(sim: &Simulation, rows: &[LogRow], wall_time: f64) -> Summary {
     let last = rows.last();
     let final_radius_error = last.map_or(f64::NAN, |r| circle.radial_error([r.x, r.y]).abs());
     let sim_time = sim.time().min(sc.duration);
+    let mut warnings = sim.warnings().to_vec();
+    if sim.outcome() == crate::sim::Outcome::Lost {
+        warnings.push(format!(
+            "the line was lost: no sensor saw it during the last {} s or more",
+            crate::sim::LOST_AFTER
+        ));
+    }
     Summary {
         scenario: sc.display_name().to_string(),
         seed: sc.seed,
@@ -81,7 +88,7 @@ pub fn summarize(sim: &Simulation, rows: &[LogRow], wall_time: f64) -> Summary {
         max_slip: m.max_slip,
         time_slipping: m.time_slipping,
         estimate_modes: m.modes,
-        warnings: sim.warnings().to_vec(),
+        warnings,
         adapter: sim.sensing().adapter(),
         version: env!("CARGO_PKG_VERSION").to_string(),
         ticks: rows.len(),

@@ -33,7 +33,7 @@ pub enum SimError {
 pub enum Outcome {
     /// Ran to the end.
     Ok,
-    /// The line was lost for good (no sensor saw it for `LOST_AFTER` s).
+    /// The line was lost for good: at the end no sensor had seen it for `LOST_AFTER` s.
     Lost,
     /// The robot centre left the floor.
     LeftFloor,
@@ -53,8 +53,9 @@ impl Outcome {
     }
 }
 
-/// With estimated sensing, a run in which no sensor has seen the line for this long ends
-/// with outcome `lost`, s.
+/// With estimated sensing, a run whose sensors have seen nothing for at least this long when
+/// it ends has outcome `lost`, s. The run is not cut short: the estimator dead-reckons while
+/// the line is out of sight, and a robot may well come back to it.
 pub const LOST_AFTER: f64 = 3.0;
 
 /// Wall-clock time spent per stage, s (for benchmarks; never written to logs).
@@ -149,14 +150,20 @@ impl Simulation {
         self.step.min(self.total_steps)
     }
 
-    /// Whether the run has ended (end time reached or an outcome other than ok).
+    /// Whether the run has ended (end time reached, left the floor or diverged).
     pub fn finished(&self) -> bool {
         self.step > self.total_steps || self.outcome != Outcome::Ok
     }
 
-    /// How the run ended (so far).
+    /// How the run ended (so far): `lost` once the line has been out of sight for
+    /// [`LOST_AFTER`] s up to now.
     pub fn outcome(&self) -> Outcome {
-        self.outcome
+        match (self.outcome, self.lost_since) {
+            (Outcome::Ok, Some(t0)) if self.time().min(self.sc.duration) - t0 >= LOST_AFTER => {
+                Outcome::Lost
+            }
+            (o, _) => o,
+        }
     }
 
     /// Warnings raised so far.
@@ -333,12 +340,6 @@ impl Simulation {
                 self.lost_since,
             ) {
                 (Some(0), None) => self.lost_since = Some(t),
-                (Some(0), Some(t0)) if t - t0 >= LOST_AFTER => {
-                    self.outcome = Outcome::Lost;
-                    self.warnings.push(format!(
-                        "the line was lost for good: no sensor saw it from t = {t0:.3} s on"
-                    ));
-                }
                 (Some(v), _) if v != 0 => self.lost_since = None,
                 _ => {}
             }

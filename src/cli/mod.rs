@@ -51,11 +51,10 @@ pub fn load_scenario(
     arg: Option<&str>,
     sets: &[String],
 ) -> anyhow::Result<pixytrack::config::Scenario> {
-    use anyhow::Context;
     let sc = match arg {
         None => pixytrack::config::Scenario::builtin("paper-fig5", sets),
         Some(a) => pixytrack::config::Scenario::load_or_builtin(a, sets),
     };
-    sc.with_context(|| "the scenario is not valid".to_string())
-        .map_err(|e| anyhow::anyhow!("{}", e.root_cause()))
+    // The library's message already names the file, the key and what is allowed.
+    sc.map_err(|e| anyhow::anyhow!("{e}"))
 }
