@@ -623,8 +623,18 @@ impl Scenario {
                     file: file.to_string(),
                     msg: e.to_string().trim().replace('\n', " "),
                 })?;
-        for s in sets {
-            apply_set(&mut table, s)?;
+        if !sets.is_empty() {
+            // Lay the file over the defaults so that `--set` can index arrays the file does
+            // not list (`controller.gains[0]=0.05` on an empty file).
+            let mut full = match toml::Value::try_from(Scenario::default()) {
+                Ok(toml::Value::Table(t)) => t,
+                _ => toml::Table::new(),
+            };
+            merge_tables(&mut full, table);
+            table = full;
+            for s in sets {
+                apply_set(&mut table, s)?;
+            }
         }
         let sc: Scenario =
             serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
@@ -850,7 +860,21 @@ impl Validator {
     }
 }
 
+/// Lays `over` onto `base`: tables merge key by key, anything else replaces.
+fn merge_tables(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_tables(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
 /// Applies one `key.path=value` override to a TOML table, creating tables on the way.
+/// A path part may index an existing array: `controller.gains[0]=0.05`,
+/// `floor.zones[1].mu=0.2`.
 pub fn apply_set(table: &mut toml::Table, arg: &str) -> Result<(), ConfigError> {
     let bad = |msg: &str| ConfigError::BadSet {
         arg: arg.to_string(),
@@ -870,25 +894,87 @@ pub fn apply_set(table: &mut toml::Table, arg: &str) -> Result<(), ConfigError> 
             .unwrap_or(toml::Value::String(raw.to_string())),
         Err(_) => toml::Value::String(raw.to_string()),
     };
-    let parts: Vec<&str> = path.split('.').map(str::trim).collect();
-    let (last, dirs) = parts.split_last().expect("non-empty path");
-    let mut cur = table;
-    for (i, p) in dirs.iter().enumerate() {
-        let entry = cur
-            .entry((*p).to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        cur = match entry {
-            toml::Value::Table(t) => t,
-            _ => {
-                return Err(bad(&format!(
-                    "`{}` is not a table, so it has no key `{}`",
-                    parts[..=i].join("."),
-                    parts[i + 1]
-                )))
-            }
-        };
+    // Split into steps: a key, then any number of [index].
+    enum Step<'a> {
+        Key(&'a str),
+        Index(usize),
     }
-    cur.insert((*last).to_string(), value);
+    let mut steps = Vec::new();
+    for part in path.split('.').map(str::trim) {
+        let (key, mut rest) = match part.find('[') {
+            Some(i) => (&part[..i], &part[i..]),
+            None => (part, ""),
+        };
+        if key.is_empty() {
+            return Err(bad(&format!("`{part}`: an index must follow a key name")));
+        }
+        steps.push(Step::Key(key));
+        while !rest.is_empty() {
+            let close = rest
+                .find(']')
+                .ok_or_else(|| bad(&format!("`{part}`: missing `]`")))?;
+            let idx: usize = rest[1..close].trim().parse().map_err(|_| {
+                bad(&format!(
+                    "`{part}`: an index must be a non-negative integer"
+                ))
+            })?;
+            steps.push(Step::Index(idx));
+            rest = &rest[close + 1..];
+            if !rest.is_empty() && !rest.starts_with('[') {
+                return Err(bad(&format!("`{part}`: unexpected text after `]`")));
+            }
+        }
+    }
+    // Work on a copy so that a failed override leaves `table` as it was.
+    let mut root = toml::Value::Table(table.clone());
+    let mut cur = &mut root;
+    let n = steps.len();
+    let mut shown = String::new();
+    for (k, step) in steps.iter().enumerate() {
+        let last = k + 1 == n;
+        match step {
+            Step::Key(key) => {
+                let toml::Value::Table(t) = cur else {
+                    return Err(bad(&format!(
+                        "`{shown}` is not a table, so it has no key `{key}`"
+                    )));
+                };
+                if last {
+                    t.insert((*key).to_string(), value);
+                    break;
+                }
+                cur = t
+                    .entry((*key).to_string())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+                if !shown.is_empty() {
+                    shown.push('.');
+                }
+                shown.push_str(key);
+            }
+            Step::Index(i) => {
+                let toml::Value::Array(a) = cur else {
+                    return Err(bad(&format!(
+                        "`{shown}` is not an array, so it has no [{i}]"
+                    )));
+                };
+                let len = a.len();
+                let Some(slot) = a.get_mut(*i) else {
+                    return Err(bad(&format!(
+                        "`{shown}` has {len} element(s), so [{i}] does not exist"
+                    )));
+                };
+                if last {
+                    *slot = value;
+                    break;
+                }
+                cur = slot;
+                shown.push_str(&format!("[{i}]"));
+            }
+        }
+    }
+    if let toml::Value::Table(t) = root {
+        *table = t;
+    }
     Ok(())
 }
 
@@ -920,6 +1006,33 @@ mod tests {
         assert_eq!(s.robot.start.x, 1.9);
         assert_eq!(s.controller.rate, 1000.0);
         assert_eq!(s.sensors.model, SensorModel::Geometric);
+    }
+
+    #[test]
+    fn set_indexes_arrays() {
+        let text = "[controller]\ngains = [0.01, 0.5, 1.0]\n[[floor.zones]]\nshape = \"disc\"\ncenter = [1.0, 1.0]\nsize = [0.2]\nmu = 0.1\n";
+        let s = Scenario::parse(
+            text,
+            "t.toml",
+            &[
+                "controller.gains[1]=0.2".into(),
+                "floor.zones[0].mu=0.3".into(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(s.controller.gains, [0.01, 0.2, 1.0]);
+        assert_eq!(s.floor.zones[0].mu, 0.3);
+        let e = Scenario::parse(text, "t.toml", &["controller.gains[3]=1".into()]).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("has 3 element(s), so [3] does not exist"),
+            "{e}"
+        );
+        let e = Scenario::parse(text, "t.toml", &["robot[0]=1".into()]).unwrap_err();
+        assert!(e.to_string().contains("`robot` is not an array"), "{e}");
+        // An array the file does not list is indexed in its default value.
+        let s = Scenario::parse("", "t.toml", &["controller.gains[0]=0.05".into()]).unwrap();
+        assert_eq!(s.controller.gains, [0.05, 0.5, 1.0]);
     }
 
     #[test]
