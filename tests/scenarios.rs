@@ -173,7 +173,10 @@ fn set_overrides_are_validated_like_the_file() {
     let e = Scenario::parse("", "f.toml", &["duration.x=1".into()])
         .unwrap_err()
         .to_string();
-    assert_eq!(e, "f.toml: key `duration`: invalid type: map, expected f64");
+    assert_eq!(
+        e,
+        "--set duration.x=1: `duration` is not a table, so it has no key `x`"
+    );
     let sc = Scenario::parse("", "f.toml", &["sensors.model=geometric".into()]).unwrap();
     assert_eq!(sc.sensors.model, SensorModel::Geometric);
 }
