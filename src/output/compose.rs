@@ -1,1 +1,875 @@
 //! Video frame composition: overview with the three Pixy2 views inset, vectors and caption.
+//!
+//! [`compose_frame`] draws, onto a copy of the overview image (so the composed frame has the
+//! overview's size, 640 x 480 by default):
+//!
+//! - a caption band along the top edge (a translucent dark band with one line of white text);
+//! - a strip of three camera insets along the bottom edge, left to right "1 front",
+//!   "2 centre", "3 rear", each labelled just above its top-left corner and framed by a
+//!   1 px border (light grey while the sensor is valid, red while it is not);
+//! - on each inset, that camera's line features in Pixy2 grid units (79 x 52 cells over the
+//!   whole view, 4 px of the 316 x 208 image per cell), drawn like PixyMon: the main vector
+//!   thick with an arrow head at its head `(x1, y1)`, the other vectors thin, intersections as
+//!   small rings, and the words "no line" when there is no main vector.
+//!
+//! Where everything goes is given by [`Layout::new`]; the colours are the `pub const`s below,
+//! so tests and other modules can find them in a frame.
+//!
+//! The drawing helpers ([`draw_text`], [`draw_line`], [`draw_circle`], [`fill_triangle`],
+//! [`fill_rect`]) are public for other modules (plots, debug frames). All of them take
+//! coordinates in pixels, with integer coordinates `(i, j)` at the *centre* of pixel
+//! `(i, j)`, anti-alias their edges, blend source-over with the colour's alpha, clip to the
+//! image, and quietly draw nothing for non-finite or degenerate input: none of them panics.
+
+use std::sync::OnceLock;
+
+use ab_glyph::{Font, FontRef, PxScale, ScaleFont};
+use image::{imageops, Rgba, RgbaImage};
+
+/// Width of a Pixy2 camera view, in pixels.
+pub const PIXY_WIDTH: u32 = 316;
+/// Height of a Pixy2 camera view, in pixels.
+pub const PIXY_HEIGHT: u32 = 208;
+/// Width of the Pixy2 line-feature grid, in cells (4 image pixels per cell).
+pub const GRID_WIDTH: f32 = 79.0;
+/// Height of the Pixy2 line-feature grid, in cells (4 image pixels per cell).
+pub const GRID_HEIGHT: f32 = 52.0;
+
+/// Inset labels, left to right.
+pub const INSET_LABELS: [&str; 3] = ["1 front", "2 centre", "3 rear"];
+
+/// Colour of the main vector and its arrow head.
+pub const MAIN_VECTOR_RGBA: Rgba<u8> = Rgba([255, 40, 40, 255]);
+/// Colour of the other (non-main) vectors.
+pub const VECTOR_RGBA: Rgba<u8> = Rgba([40, 220, 40, 255]);
+/// Colour of the intersection rings.
+pub const INTERSECTION_RGBA: Rgba<u8> = Rgba([255, 220, 0, 255]);
+/// Colour of the "no line" notice.
+pub const NO_LINE_RGBA: Rgba<u8> = Rgba([255, 160, 0, 255]);
+/// Inset border while the sensor is valid.
+pub const BORDER_VALID_RGBA: Rgba<u8> = Rgba([230, 230, 230, 255]);
+/// Inset border while the sensor is not valid.
+pub const BORDER_INVALID_RGBA: Rgba<u8> = Rgba([230, 0, 0, 255]);
+/// Colour of the caption and label text.
+pub const TEXT_RGBA: Rgba<u8> = Rgba([255, 255, 255, 255]);
+/// Translucent background of the caption band and of the labels.
+pub const BAND_RGBA: Rgba<u8> = Rgba([0, 0, 0, 170]);
+/// Fill of an inset slot whose camera image is empty (0 x 0).
+pub const EMPTY_INSET_RGBA: Rgba<u8> = Rgba([40, 40, 40, 255]);
+
+/// Main vector thickness, in output pixels.
+pub const MAIN_VECTOR_THICKNESS: f32 = 3.0;
+/// Other vectors' thickness, in output pixels.
+pub const VECTOR_THICKNESS: f32 = 1.5;
+
+/// One camera's line features, in Pixy2 grid units (x in 0..79 to the right, y in 0..52
+/// down the image; a value `v` names the centre of cell `v`).
+///
+/// Plain data: the caller maps the extractor's types onto it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct InsetOverlay {
+    /// All vectors as `[x0, y0, x1, y1]`, tail then head, in grid cells. The main vector may
+    /// be among them; it is drawn again on top in the main colour.
+    pub vectors: Vec<[f32; 4]>,
+    /// The main (tracked) vector `[x0, y0, x1, y1]`, if any; its arrow head is at `(x1, y1)`.
+    pub main: Option<[f32; 4]>,
+    /// Intersections `[x, y]`, in grid cells.
+    pub intersections: Vec<[f32; 2]>,
+    /// Whether this sensor's reading is valid (used by the estimator); sets the border colour.
+    pub valid: bool,
+}
+
+/// An axis-aligned rectangle of pixels: columns `x .. x + w`, rows `y .. y + h`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Rect {
+    /// Left column, in pixels.
+    pub x: i32,
+    /// Top row, in pixels.
+    pub y: i32,
+    /// Width, in pixels.
+    pub w: u32,
+    /// Height, in pixels.
+    pub h: u32,
+}
+
+impl Rect {
+    /// Whether pixel `(px, py)` lies inside.
+    pub fn contains(&self, px: i32, py: i32) -> bool {
+        px >= self.x
+            && py >= self.y
+            && i64::from(px) < i64::from(self.x) + i64::from(self.w)
+            && i64::from(py) < i64::from(self.y) + i64::from(self.h)
+    }
+}
+
+/// Where [`compose_frame`] puts things in a frame of a given size.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Layout {
+    /// The caption band along the top edge (full width).
+    pub caption: Rect,
+    /// Caption font size, in pixels (em height).
+    pub caption_px: f32,
+    /// The three inset image areas (inside their 1 px borders), left to right: front, centre,
+    /// rear. All three have the same size and the 316 : 208 aspect of a Pixy2 view.
+    pub insets: [Rect; 3],
+    /// The label band just above each inset, left-aligned with it.
+    pub labels: [Rect; 3],
+    /// Label font size, in pixels.
+    pub label_px: f32,
+    /// Margin between the insets and around the strip, in pixels.
+    pub margin: u32,
+}
+
+impl Layout {
+    /// The layout for a `width` x `height` frame (pixels).
+    ///
+    /// Margin `m = max(2, round(min(width, height) / 60))` (8 px at 640 x 480). The caption font is
+    /// `clamp(height / 30, 8, 32)` px (16 px at 480), in a band `round(1.4 x font)` high at
+    /// the top. The insets are scaled by `s = min((width - 4m) / (3 x 316), 0.34 height / 208,
+    /// 1)`, spaced `m` apart, centred horizontally, their bottom edge `m` above the frame's
+    /// (1 px borders lie outside the inset rectangles). At 640 x 480 each inset is
+    /// 202 x 133 px at (9, 339), (219, 339) and (429, 339).
+    pub fn new(width: u32, height: u32) -> Self {
+        let wf = width as f32;
+        let hf = height as f32;
+        let margin = (wf.min(hf) / 60.0).round().max(2.0);
+        let caption_px = (hf / 30.0).clamp(8.0, 32.0);
+        let caption_h = (caption_px * 1.4).round().min(hf);
+        let label_px = (caption_px * 0.8).max(8.0);
+        let label_h = (label_px * 1.3).round();
+
+        let s = ((wf - 4.0 * margin) / (3.0 * PIXY_WIDTH as f32))
+            .min(0.34 * hf / PIXY_HEIGHT as f32)
+            .min(1.0)
+            .max(0.0);
+        let mut iw = (PIXY_WIDTH as f32 * s).floor().max(0.0);
+        let mut ih = (PIXY_HEIGHT as f32 * s).floor().max(0.0);
+        let total = 3.0 * iw + 2.0 * margin;
+        let left = ((wf - total) / 2.0).floor();
+        let top = hf - margin - ih;
+        if left < 1.0 || top < 1.0 {
+            // No room for the insets (and their borders) in so small a frame.
+            iw = 0.0;
+            ih = 0.0;
+        }
+
+        let mut insets = [Rect::default(); 3];
+        let mut labels = [Rect::default(); 3];
+        for i in 0..3 {
+            let x = (left + i as f32 * (iw + margin)) as i32;
+            insets[i] = Rect {
+                x,
+                y: top as i32,
+                w: iw as u32,
+                h: ih as u32,
+            };
+            labels[i] = Rect {
+                x: x - 1,
+                y: (top - 1.0 - label_h) as i32,
+                w: 0, // set from the text width when drawn
+                h: label_h as u32,
+            };
+        }
+        Layout {
+            caption: Rect {
+                x: 0,
+                y: 0,
+                w: width,
+                h: caption_h as u32,
+            },
+            caption_px,
+            insets,
+            labels,
+            label_px,
+            margin: margin as u32,
+        }
+    }
+
+    /// Maps a point in Pixy2 grid cells onto pixel coordinates of the frame (centre-of-pixel
+    /// convention of the drawing helpers) inside inset `rect`: cell `g` covers
+    /// `[g, g + 1) x rect.w / 79` pixels from the inset's left edge, and `g` names its centre.
+    pub fn grid_to_pixel(rect: &Rect, gx: f32, gy: f32) -> (f32, f32) {
+        let cw = rect.w as f32 / GRID_WIDTH;
+        let ch = rect.h as f32 / GRID_HEIGHT;
+        (
+            rect.x as f32 + (gx + 0.5) * cw - 0.5,
+            rect.y as f32 + (gy + 0.5) * ch - 0.5,
+        )
+    }
+}
+
+/// Composes one video frame: `overview` with the three camera views `insets` (front, centre,
+/// rear; any size, normally 316 x 208, scaled to fit with a triangle filter) inset along the
+/// bottom, each with its `overlays` drawn on it, and `caption` along the top.
+///
+/// The result has the overview's size; see [`Layout::new`] for where things go. An empty
+/// (0 x 0) camera image leaves its slot dark grey; an empty overview gives an empty frame.
+pub fn compose_frame(
+    overview: &RgbaImage,
+    insets: &[RgbaImage; 3],
+    overlays: &[InsetOverlay; 3],
+    caption: &str,
+) -> RgbaImage {
+    let mut frame = overview.clone();
+    let (w, h) = frame.dimensions();
+    if w == 0 || h == 0 {
+        return frame;
+    }
+    let layout = Layout::new(w, h);
+
+    // Caption band and text, vertically centred on the band.
+    let cap = layout.caption;
+    fill_rect(&mut frame, cap, BAND_RGBA);
+    let margin = layout.margin as i32;
+    let text_top = cap.y + ((cap.h as f32 - line_height(layout.caption_px)) / 2.0).round() as i32;
+    draw_text(
+        &mut frame,
+        margin,
+        text_top,
+        layout.caption_px,
+        caption,
+        TEXT_RGBA,
+    );
+
+    for i in 0..3 {
+        let rect = layout.insets[i];
+        if rect.w == 0 || rect.h == 0 {
+            continue;
+        }
+        draw_inset(&mut frame, rect, &insets[i], &overlays[i]);
+
+        // Label above the inset, on its own translucent box.
+        let label = layout.labels[i];
+        let tw = text_width(layout.label_px, INSET_LABELS[i]);
+        let pad = 3;
+        fill_rect(
+            &mut frame,
+            Rect {
+                w: tw + 2 * pad as u32,
+                ..label
+            },
+            BAND_RGBA,
+        );
+        let ty = label.y + ((label.h as f32 - line_height(layout.label_px)) / 2.0).round() as i32;
+        draw_text(
+            &mut frame,
+            label.x + pad,
+            ty,
+            layout.label_px,
+            INSET_LABELS[i],
+            TEXT_RGBA,
+        );
+    }
+    frame
+}
+
+/// Draws one camera view into `rect` of `frame`, with its border and overlay.
+fn draw_inset(frame: &mut RgbaImage, rect: Rect, inset: &RgbaImage, overlay: &InsetOverlay) {
+    if inset.width() == 0 || inset.height() == 0 {
+        fill_rect(frame, rect, EMPTY_INSET_RGBA);
+    } else {
+        let scaled = if inset.dimensions() == (rect.w, rect.h) {
+            inset.clone()
+        } else {
+            imageops::resize(inset, rect.w, rect.h, imageops::FilterType::Triangle)
+        };
+        // The camera image is opaque: copy it rather than blending.
+        imageops::replace(frame, &scaled, i64::from(rect.x), i64::from(rect.y));
+    }
+
+    // 1 px border just outside the image area.
+    let border = if overlay.valid {
+        BORDER_VALID_RGBA
+    } else {
+        BORDER_INVALID_RGBA
+    };
+    let (x0, y0) = (rect.x - 1, rect.y - 1);
+    let (bw, bh) = (rect.w + 2, rect.h + 2);
+    fill_rect(frame, Rect { x: x0, y: y0, w: bw, h: 1 }, border);
+    fill_rect(
+        frame,
+        Rect {
+            x: x0,
+            y: y0 + bh as i32 - 1,
+            w: bw,
+            h: 1,
+        },
+        border,
+    );
+    fill_rect(frame, Rect { x: x0, y: y0, w: 1, h: bh }, border);
+    fill_rect(
+        frame,
+        Rect {
+            x: x0 + bw as i32 - 1,
+            y: y0,
+            w: 1,
+            h: bh,
+        },
+        border,
+    );
+
+    // Vectors, clipped to the inset.
+    let mut sub = SubImage::new(frame, rect);
+    let cell = rect.w as f32 / GRID_WIDTH;
+    for v in &overlay.vectors {
+        let a = Layout::grid_to_pixel(&rect, v[0], v[1]);
+        let b = Layout::grid_to_pixel(&rect, v[2], v[3]);
+        sub.line(a, b, VECTOR_THICKNESS, VECTOR_RGBA);
+    }
+    let ring_r = (1.5 * cell).max(2.5);
+    for p in &overlay.intersections {
+        let c = Layout::grid_to_pixel(&rect, p[0], p[1]);
+        sub.circle(c, ring_r, 1.5, INTERSECTION_RGBA);
+    }
+    if let Some(v) = overlay.main {
+        let a = Layout::grid_to_pixel(&rect, v[0], v[1]);
+        let b = Layout::grid_to_pixel(&rect, v[2], v[3]);
+        sub.arrow(a, b, MAIN_VECTOR_THICKNESS, (2.5 * cell).max(6.0), MAIN_VECTOR_RGBA);
+    }
+    sub.finish();
+
+    if overlay.main.is_none() {
+        let size = (rect.h as f32 / 8.0).clamp(8.0, 24.0);
+        let tw = text_width(size, "no line") as i32;
+        let x = rect.x + (rect.w as i32 - tw) / 2;
+        let y = rect.y + ((rect.h as f32 - line_height(size)) / 2.0).round() as i32;
+        let pad = 3;
+        fill_rect(
+            frame,
+            Rect {
+                x: x - pad,
+                y,
+                w: (tw + 2 * pad).max(0) as u32,
+                h: line_height(size).ceil() as u32,
+            },
+            BAND_RGBA,
+        );
+        draw_text(frame, x, y, size, "no line", NO_LINE_RGBA);
+    }
+}
+
+/// Draws onto a rectangle of a frame through a scratch image, so lines are clipped to the
+/// rectangle (the helpers clip to their image).
+struct SubImage<'a> {
+    frame: &'a mut RgbaImage,
+    rect: Rect,
+    img: RgbaImage,
+}
+
+impl<'a> SubImage<'a> {
+    fn new(frame: &'a mut RgbaImage, rect: Rect) -> Self {
+        let img = imageops::crop_imm(
+            frame,
+            rect.x.max(0) as u32,
+            rect.y.max(0) as u32,
+            rect.w,
+            rect.h,
+        )
+        .to_image();
+        SubImage { frame, rect, img }
+    }
+
+    fn shift(&self, p: (f32, f32)) -> (f32, f32) {
+        (p.0 - self.rect.x as f32, p.1 - self.rect.y as f32)
+    }
+
+    fn line(&mut self, a: (f32, f32), b: (f32, f32), t: f32, c: Rgba<u8>) {
+        let (a, b) = (self.shift(a), self.shift(b));
+        draw_line(&mut self.img, a, b, t, c);
+    }
+
+    fn circle(&mut self, p: (f32, f32), r: f32, t: f32, c: Rgba<u8>) {
+        let p = self.shift(p);
+        draw_circle(&mut self.img, p, r, t, c);
+    }
+
+    fn arrow(&mut self, a: (f32, f32), b: (f32, f32), t: f32, head: f32, c: Rgba<u8>) {
+        let (a, b) = (self.shift(a), self.shift(b));
+        draw_arrow(&mut self.img, a, b, t, head, c);
+    }
+
+    fn finish(self) {
+        imageops::replace(
+            self.frame,
+            &self.img,
+            i64::from(self.rect.x.max(0)),
+            i64::from(self.rect.y.max(0)),
+        );
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Drawing helpers
+// ---------------------------------------------------------------------------------------------
+
+/// Blends `c` over pixel `(x, y)` with coverage `cov` in 0..=1 (source-over).
+#[inline]
+fn blend(img: &mut RgbaImage, x: u32, y: u32, c: Rgba<u8>, cov: f32) {
+    let a = cov.clamp(0.0, 1.0) * f32::from(c[3]) / 255.0;
+    if a <= 0.0 {
+        return;
+    }
+    let p = img.get_pixel_mut(x, y);
+    if a >= 1.0 {
+        *p = c;
+        return;
+    }
+    for k in 0..3 {
+        let d = f32::from(p[k]);
+        p[k] = (d + (f32::from(c[k]) - d) * a).round() as u8;
+    }
+    let da = f32::from(p[3]) / 255.0;
+    p[3] = ((a + da * (1.0 - a)) * 255.0).round() as u8;
+}
+
+/// Fills `rect` with `rgba` (blended by its alpha), clipped to the image.
+pub fn fill_rect(img: &mut RgbaImage, rect: Rect, rgba: Rgba<u8>) {
+    let (w, h) = (i64::from(img.width()), i64::from(img.height()));
+    let x0 = i64::from(rect.x).clamp(0, w);
+    let y0 = i64::from(rect.y).clamp(0, h);
+    let x1 = (i64::from(rect.x) + i64::from(rect.w)).clamp(0, w);
+    let y1 = (i64::from(rect.y) + i64::from(rect.h)).clamp(0, h);
+    for y in y0..y1 {
+        for x in x0..x1 {
+            blend(img, x as u32, y as u32, rgba, 1.0);
+        }
+    }
+}
+
+/// Distance from `p` to segment `a`-`b` (all in pixels).
+#[inline]
+fn dist_to_segment(p: (f32, f32), a: (f32, f32), b: (f32, f32)) -> f32 {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let len2 = dx * dx + dy * dy;
+    let t = if len2 > 0.0 {
+        (((p.0 - a.0) * dx + (p.1 - a.1) * dy) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let (qx, qy) = (a.0 + t * dx, a.1 + t * dy);
+    ((p.0 - qx).powi(2) + (p.1 - qy).powi(2)).sqrt()
+}
+
+/// Draws an anti-aliased line from `from` to `to` (pixels, pixel centres at integers),
+/// `thickness` pixels wide with round caps, in `rgba`. A zero-length line draws a dot; a
+/// non-finite coordinate or a thickness that is not positive draws nothing.
+pub fn draw_line(
+    img: &mut RgbaImage,
+    from: (f32, f32),
+    to: (f32, f32),
+    thickness: f32,
+    rgba: Rgba<u8>,
+) {
+    let finite = from.0.is_finite() && from.1.is_finite() && to.0.is_finite() && to.1.is_finite();
+    if !finite || !thickness.is_finite() || thickness <= 0.0 {
+        return;
+    }
+    let (w, h) = (img.width(), img.height());
+    if w == 0 || h == 0 {
+        return;
+    }
+    let r = thickness / 2.0;
+    // Reach of a pixel that gets any coverage: r + 0.5 from the segment (plus slack).
+    let reach = r + 1.0;
+    let ymin = (from.1.min(to.1) - reach).floor().max(0.0);
+    let ymax = (from.1.max(to.1) + reach).ceil().min(h as f32 - 1.0);
+    if ymin > ymax {
+        return;
+    }
+    for y in ymin as u32..=ymax as u32 {
+        let yf = y as f32;
+        // The part of the segment within `reach` rows of this row bounds the columns to visit.
+        let Some((xa, xb)) = segment_x_range_in_band(from, to, yf - reach, yf + reach) else {
+            continue;
+        };
+        let x0 = (xa - reach).floor().max(0.0);
+        let x1 = (xb + reach).ceil().min(w as f32 - 1.0);
+        if x0 > x1 {
+            continue;
+        }
+        for x in x0 as u32..=x1 as u32 {
+            let d = dist_to_segment((x as f32, yf), from, to);
+            let cov = r + 0.5 - d;
+            if cov > 0.0 {
+                blend(img, x, y, rgba, cov);
+            }
+        }
+    }
+}
+
+/// The x extent of the part of segment `a`-`b` with `y0 <= y <= y1`, if any.
+fn segment_x_range_in_band(a: (f32, f32), b: (f32, f32), y0: f32, y1: f32) -> Option<(f32, f32)> {
+    let (dy, dx) = (b.1 - a.1, b.0 - a.0);
+    let (t0, t1) = if dy.abs() < 1e-12 {
+        if a.1 < y0 || a.1 > y1 {
+            return None;
+        }
+        (0.0, 1.0)
+    } else {
+        let ta = (y0 - a.1) / dy;
+        let tb = (y1 - a.1) / dy;
+        let (lo, hi) = if ta < tb { (ta, tb) } else { (tb, ta) };
+        let (lo, hi) = (lo.max(0.0), hi.min(1.0));
+        if lo > hi {
+            return None;
+        }
+        (lo, hi)
+    };
+    let xa = a.0 + t0 * dx;
+    let xb = a.0 + t1 * dx;
+    Some((xa.min(xb), xa.max(xb)))
+}
+
+/// Draws an anti-aliased ring of radius `radius` (to the middle of the stroke) and stroke
+/// `thickness` around `centre`, all in pixels.
+pub fn draw_circle(
+    img: &mut RgbaImage,
+    centre: (f32, f32),
+    radius: f32,
+    thickness: f32,
+    rgba: Rgba<u8>,
+) {
+    if !(centre.0.is_finite() && centre.1.is_finite() && radius.is_finite())
+        || !thickness.is_finite()
+        || thickness <= 0.0
+        || radius < 0.0
+    {
+        return;
+    }
+    let (w, h) = (img.width(), img.height());
+    if w == 0 || h == 0 {
+        return;
+    }
+    let half = thickness / 2.0;
+    let reach = radius + half + 1.0;
+    let x0 = (centre.0 - reach).floor().max(0.0);
+    let x1 = (centre.0 + reach).ceil().min(w as f32 - 1.0);
+    let y0 = (centre.1 - reach).floor().max(0.0);
+    let y1 = (centre.1 + reach).ceil().min(h as f32 - 1.0);
+    if x0 > x1 || y0 > y1 {
+        return;
+    }
+    for y in y0 as u32..=y1 as u32 {
+        for x in x0 as u32..=x1 as u32 {
+            let d = ((x as f32 - centre.0).powi(2) + (y as f32 - centre.1).powi(2)).sqrt();
+            let cov = half + 0.5 - (d - radius).abs();
+            if cov > 0.0 {
+                blend(img, x, y, rgba, cov);
+            }
+        }
+    }
+}
+
+/// Fills the triangle `a`, `b`, `c` (pixels) with anti-aliased edges.
+pub fn fill_triangle(
+    img: &mut RgbaImage,
+    a: (f32, f32),
+    b: (f32, f32),
+    c: (f32, f32),
+    rgba: Rgba<u8>,
+) {
+    let pts = [a, b, c];
+    if pts.iter().any(|p| !(p.0.is_finite() && p.1.is_finite())) {
+        return;
+    }
+    let (w, h) = (img.width(), img.height());
+    if w == 0 || h == 0 {
+        return;
+    }
+    // Orient counter-clockwise in image coordinates (y down): positive signed area.
+    let area = (b.0 - a.0) * (c.1 - a.1) - (c.0 - a.0) * (b.1 - a.1);
+    if area.abs() < 1e-6 {
+        return;
+    }
+    let pts = if area > 0.0 { [a, b, c] } else { [a, c, b] };
+    // Inward unit normals and offsets of the three edges.
+    let mut edges = [(0.0f32, 0.0f32, 0.0f32); 3];
+    for i in 0..3 {
+        let p = pts[i];
+        let q = pts[(i + 1) % 3];
+        let (ex, ey) = (q.0 - p.0, q.1 - p.1);
+        let len = (ex * ex + ey * ey).sqrt();
+        // For positive area (y down), the interior is to the right of p->q: normal (-ey, ex).
+        let (nx, ny) = (-ey / len, ex / len);
+        edges[i] = (nx, ny, -(nx * p.0 + ny * p.1));
+    }
+    let x0 = (a.0.min(b.0).min(c.0) - 1.0).floor().max(0.0);
+    let x1 = (a.0.max(b.0).max(c.0) + 1.0).ceil().min(w as f32 - 1.0);
+    let y0 = (a.1.min(b.1).min(c.1) - 1.0).floor().max(0.0);
+    let y1 = (a.1.max(b.1).max(c.1) + 1.0).ceil().min(h as f32 - 1.0);
+    if x0 > x1 || y0 > y1 {
+        return;
+    }
+    for y in y0 as u32..=y1 as u32 {
+        for x in x0 as u32..=x1 as u32 {
+            let (px, py) = (x as f32, y as f32);
+            let d = edges
+                .iter()
+                .map(|&(nx, ny, k)| nx * px + ny * py + k)
+                .fold(f32::INFINITY, f32::min);
+            let cov = d + 0.5;
+            if cov > 0.0 {
+                blend(img, x, y, rgba, cov);
+            }
+        }
+    }
+}
+
+/// Draws a line from `from` to `to` with a filled arrow head of length `head` pixels whose
+/// tip is at `to` (pixels). The shaft stops at the head's base so the tip stays sharp.
+pub fn draw_arrow(
+    img: &mut RgbaImage,
+    from: (f32, f32),
+    to: (f32, f32),
+    thickness: f32,
+    head: f32,
+    rgba: Rgba<u8>,
+) {
+    let (dx, dy) = (to.0 - from.0, to.1 - from.1);
+    let len = (dx * dx + dy * dy).sqrt();
+    if !len.is_finite() || !head.is_finite() || head <= 0.0 {
+        return;
+    }
+    if len < 1e-3 {
+        draw_line(img, from, to, thickness, rgba);
+        return;
+    }
+    let (ux, uy) = (dx / len, dy / len);
+    let head = head.min(len);
+    let half_w = head * 0.5;
+    let base = (to.0 - ux * head, to.1 - uy * head);
+    draw_line(img, from, base, thickness, rgba);
+    let l = (base.0 - uy * half_w, base.1 + ux * half_w);
+    let r = (base.0 + uy * half_w, base.1 - ux * half_w);
+    fill_triangle(img, to, l, r, rgba);
+}
+
+/// The embedded font (DejaVu Sans), parsed once. `None` only if the embedded file were bad.
+fn font() -> Option<&'static FontRef<'static>> {
+    static FONT: OnceLock<Option<FontRef<'static>>> = OnceLock::new();
+    FONT.get_or_init(|| {
+        FontRef::try_from_slice(include_bytes!("../../assets/fonts/DejaVuSans.ttf")).ok()
+    })
+    .as_ref()
+}
+
+/// Height of one line of text of font size `size_px` (ascent - descent), in pixels.
+pub fn line_height(size_px: f32) -> f32 {
+    match font() {
+        Some(f) if size_px.is_finite() && size_px > 0.0 => {
+            let s = f.as_scaled(PxScale::from(size_px));
+            s.ascent() - s.descent()
+        }
+        _ => 0.0,
+    }
+}
+
+/// Width of `text` in the embedded font at `size_px` (advances and kerning), in whole pixels
+/// rounded up. Control characters take no space.
+pub fn text_width(size_px: f32, text: &str) -> u32 {
+    let Some(f) = font() else { return 0 };
+    if !size_px.is_finite() || size_px <= 0.0 {
+        return 0;
+    }
+    let s = f.as_scaled(PxScale::from(size_px));
+    let mut x = 0.0f32;
+    let mut prev = None;
+    for ch in text.chars().filter(|c| !c.is_control()) {
+        let id = s.glyph_id(ch);
+        if let Some(p) = prev {
+            x += s.kern(p, id);
+        }
+        x += s.h_advance(id);
+        prev = Some(id);
+    }
+    x.max(0.0).ceil() as u32
+}
+
+/// Draws one line of `text` with the embedded font (DejaVu Sans) at `size_px` pixels (em
+/// height), its line box's top-left corner at pixel `(x, y)` (the baseline is one ascent
+/// below `y`), anti-aliased, blended in `rgba`, clipped to the image. Control characters
+/// (including newlines) are skipped. Returns the advance width drawn, in pixels (as
+/// [`text_width`]).
+pub fn draw_text(
+    img: &mut RgbaImage,
+    x: i32,
+    y: i32,
+    size_px: f32,
+    text: &str,
+    rgba: Rgba<u8>,
+) -> u32 {
+    let Some(f) = font() else { return 0 };
+    if !size_px.is_finite() || size_px <= 0.0 || size_px > 4096.0 {
+        return 0;
+    }
+    let (w, h) = (i64::from(img.width()), i64::from(img.height()));
+    let s = f.as_scaled(PxScale::from(size_px));
+    let baseline = y as f32 + s.ascent();
+    let mut pen = x as f32;
+    let mut prev = None;
+    for ch in text.chars().filter(|c| !c.is_control()) {
+        let id = s.glyph_id(ch);
+        if let Some(p) = prev {
+            pen += s.kern(p, id);
+        }
+        let glyph = id.with_scale_and_position(s.scale(), ab_glyph::point(pen, baseline));
+        pen += s.h_advance(id);
+        prev = Some(id);
+        let Some(outlined) = f.outline_glyph(glyph) else {
+            continue;
+        };
+        let bounds = outlined.px_bounds();
+        let (gx, gy) = (bounds.min.x as i64, bounds.min.y as i64);
+        if gx >= w || gy >= h || bounds.max.x < 0.0 || bounds.max.y < 0.0 {
+            continue;
+        }
+        outlined.draw(|dx, dy, cov| {
+            let px = gx + i64::from(dx);
+            let py = gy + i64::from(dy);
+            if px >= 0 && py >= 0 && px < w && py < h {
+                blend(img, px as u32, py as u32, rgba, cov);
+            }
+        });
+    }
+    (pen - x as f32).max(0.0).ceil() as u32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn blank(w: u32, h: u32) -> RgbaImage {
+        RgbaImage::from_pixel(w, h, Rgba([0, 0, 0, 255]))
+    }
+
+    #[test]
+    fn layout_640x480_matches_docs() {
+        let l = Layout::new(640, 480);
+        assert_eq!(l.caption, Rect { x: 0, y: 0, w: 640, h: 22 });
+        let xs: Vec<i32> = l.insets.iter().map(|r| r.x).collect();
+        assert_eq!(xs, vec![9, 219, 429]);
+        for r in &l.insets {
+            assert_eq!((r.y, r.w, r.h), (339, 202, 133));
+            // Inside the frame, borders included, and below the caption.
+            assert!(r.x >= 1 && r.x + r.w as i32 + 1 <= 640);
+            assert!(r.y + r.h as i32 + 1 <= 480);
+            assert!(l.labels[0].y > l.caption.h as i32);
+        }
+    }
+
+    #[test]
+    fn layout_tiny_frames_do_not_panic() {
+        for (w, h) in [(1, 1), (2, 3), (7, 5), (31, 17), (100, 4000), (4000, 20)] {
+            let l = Layout::new(w, h);
+            for r in &l.insets {
+                assert!(r.w <= w && r.h <= h);
+            }
+            let ov = blank(w, h);
+            let cam = blank(316, 208);
+            let f = compose_frame(
+                &ov,
+                &[cam.clone(), cam.clone(), cam],
+                &Default::default(),
+                "t 0.00 s",
+            );
+            assert_eq!(f.dimensions(), (w, h));
+        }
+        let empty = RgbaImage::new(0, 0);
+        let f = compose_frame(&empty, &Default::default(), &Default::default(), "x");
+        assert_eq!(f.dimensions(), (0, 0));
+    }
+
+    #[test]
+    fn horizontal_line_covers_its_row() {
+        let mut img = blank(20, 10);
+        let c = Rgba([200, 100, 50, 255]);
+        draw_line(&mut img, (2.0, 5.0), (17.0, 5.0), 3.0, c);
+        for x in 2..=17 {
+            assert_eq!(*img.get_pixel(x, 5), c, "x {x}");
+            assert_eq!(*img.get_pixel(x, 4), c);
+            assert_eq!(*img.get_pixel(x, 6), c);
+            assert_eq!(*img.get_pixel(x, 8), Rgba([0, 0, 0, 255]));
+        }
+        assert_eq!(*img.get_pixel(0, 5), Rgba([0, 0, 0, 255]));
+    }
+
+    #[test]
+    fn diagonal_line_is_antialiased_and_symmetric() {
+        let mut img = blank(32, 32);
+        let c = Rgba([255, 255, 255, 255]);
+        draw_line(&mut img, (4.0, 4.0), (27.0, 27.0), 1.0, c);
+        assert_eq!(*img.get_pixel(15, 15), c);
+        let off = img.get_pixel(16, 15)[0];
+        assert!(off > 0 && off < 255, "edge pixel partly covered: {off}");
+        assert_eq!(img.get_pixel(16, 15), img.get_pixel(15, 16));
+        assert_eq!(img.get_pixel(20, 4)[0], 0);
+    }
+
+    #[test]
+    fn degenerate_draws_do_not_panic() {
+        let mut img = blank(10, 10);
+        let c = Rgba([255, 0, 0, 255]);
+        draw_line(&mut img, (f32::NAN, 0.0), (3.0, 3.0), 2.0, c);
+        draw_line(&mut img, (0.0, 0.0), (3.0, 3.0), -1.0, c);
+        draw_line(&mut img, (-1e30, -1e30), (1e30, 1e30), 2.0, c);
+        draw_line(&mut img, (-50.0, -50.0), (-40.0, -45.0), 2.0, c);
+        draw_line(&mut img, (5.0, 5.0), (5.0, 5.0), 2.0, c);
+        assert_eq!(*img.get_pixel(5, 5), c);
+        draw_circle(&mut img, (5.0, 5.0), f32::INFINITY, 1.0, c);
+        draw_circle(&mut img, (1e9, 5.0), 3.0, 1.0, c);
+        fill_triangle(&mut img, (0.0, 0.0), (1.0, 1.0), (2.0, 2.0), c);
+        draw_arrow(&mut img, (1.0, 1.0), (1.0, 1.0), 2.0, 4.0, c);
+        draw_arrow(&mut img, (1.0, 1.0), (8.0, 8.0), 2.0, f32::NAN, c);
+        fill_rect(&mut img, Rect { x: -5, y: 8, w: u32::MAX, h: u32::MAX }, c);
+        assert_eq!(*img.get_pixel(9, 9), c);
+        let mut empty = RgbaImage::new(0, 0);
+        draw_line(&mut empty, (0.0, 0.0), (3.0, 3.0), 2.0, c);
+        draw_text(&mut empty, 0, 0, 12.0, "abc", c);
+        assert_eq!(draw_text(&mut img, 0, 0, f32::NAN, "abc", c), 0);
+    }
+
+    #[test]
+    fn ring_has_hole() {
+        let mut img = blank(21, 21);
+        let c = Rgba([255, 255, 0, 255]);
+        draw_circle(&mut img, (10.0, 10.0), 6.0, 1.5, c);
+        assert_eq!(*img.get_pixel(16, 10), c);
+        assert_eq!(*img.get_pixel(10, 4), c);
+        assert_eq!(img.get_pixel(10, 10)[0], 0);
+    }
+
+    #[test]
+    fn triangle_fills_inside_only() {
+        let mut img = blank(20, 20);
+        let c = Rgba([0, 0, 255, 255]);
+        fill_triangle(&mut img, (2.0, 2.0), (17.0, 2.0), (2.0, 17.0), c);
+        assert_eq!(*img.get_pixel(5, 5), c);
+        assert_eq!(img.get_pixel(16, 16)[2], 0);
+        // Either winding gives the same result.
+        let mut img2 = blank(20, 20);
+        fill_triangle(&mut img2, (2.0, 2.0), (2.0, 17.0), (17.0, 2.0), c);
+        assert_eq!(img, img2);
+    }
+
+    #[test]
+    fn text_width_grows_with_text_and_size() {
+        let a = text_width(16.0, "t 3.40 s");
+        let b = text_width(16.0, "t 3.40 s  e1 0.012 m");
+        let c = text_width(32.0, "t 3.40 s");
+        assert!(a > 20 && b > a && c > a + a / 2, "{a} {b} {c}");
+        assert_eq!(text_width(16.0, ""), 0);
+        assert_eq!(text_width(16.0, "\n\t"), 0);
+        let mut img = blank(200, 40);
+        let drawn = draw_text(&mut img, 2, 2, 16.0, "t 3.40 s", TEXT_RGBA);
+        assert_eq!(drawn, a);
+    }
+
+    #[test]
+    fn alpha_blend_halfway() {
+        let mut img = blank(4, 4);
+        fill_rect(&mut img, Rect { x: 0, y: 0, w: 4, h: 4 }, Rgba([255, 255, 255, 128]));
+        let p = img.get_pixel(1, 1);
+        assert!((127..=129).contains(&p[0]), "{p:?}");
+        assert_eq!(p[3], 255);
+    }
+}
