@@ -140,8 +140,7 @@ impl Layout {
 
         let s = ((wf - 4.0 * margin) / (3.0 * PIXY_WIDTH as f32))
             .min(0.34 * hf / PIXY_HEIGHT as f32)
-            .min(1.0)
-            .max(0.0);
+            .clamp(0.0, 1.0);
         let mut iw = (PIXY_WIDTH as f32 * s).floor().max(0.0);
         let mut ih = (PIXY_HEIGHT as f32 * s).floor().max(0.0);
         let total = 3.0 * iw + 2.0 * margin;
@@ -285,7 +284,16 @@ fn draw_inset(frame: &mut RgbaImage, rect: Rect, inset: &RgbaImage, overlay: &In
     };
     let (x0, y0) = (rect.x - 1, rect.y - 1);
     let (bw, bh) = (rect.w + 2, rect.h + 2);
-    fill_rect(frame, Rect { x: x0, y: y0, w: bw, h: 1 }, border);
+    fill_rect(
+        frame,
+        Rect {
+            x: x0,
+            y: y0,
+            w: bw,
+            h: 1,
+        },
+        border,
+    );
     fill_rect(
         frame,
         Rect {
@@ -296,7 +304,16 @@ fn draw_inset(frame: &mut RgbaImage, rect: Rect, inset: &RgbaImage, overlay: &In
         },
         border,
     );
-    fill_rect(frame, Rect { x: x0, y: y0, w: 1, h: bh }, border);
+    fill_rect(
+        frame,
+        Rect {
+            x: x0,
+            y: y0,
+            w: 1,
+            h: bh,
+        },
+        border,
+    );
     fill_rect(
         frame,
         Rect {
@@ -308,26 +325,7 @@ fn draw_inset(frame: &mut RgbaImage, rect: Rect, inset: &RgbaImage, overlay: &In
         border,
     );
 
-    // Vectors, clipped to the inset.
-    let mut sub = SubImage::new(frame, rect);
-    let cell = rect.w as f32 / GRID_WIDTH;
-    for v in &overlay.vectors {
-        let a = Layout::grid_to_pixel(&rect, v[0], v[1]);
-        let b = Layout::grid_to_pixel(&rect, v[2], v[3]);
-        sub.line(a, b, VECTOR_THICKNESS, VECTOR_RGBA);
-    }
-    let ring_r = (1.5 * cell).max(2.5);
-    for p in &overlay.intersections {
-        let c = Layout::grid_to_pixel(&rect, p[0], p[1]);
-        sub.circle(c, ring_r, 1.5, INTERSECTION_RGBA);
-    }
-    if let Some(v) = overlay.main {
-        let a = Layout::grid_to_pixel(&rect, v[0], v[1]);
-        let b = Layout::grid_to_pixel(&rect, v[2], v[3]);
-        sub.arrow(a, b, MAIN_VECTOR_THICKNESS, (2.5 * cell).max(6.0), MAIN_VECTOR_RGBA);
-    }
-    sub.finish();
-
+    // "no line" first, so vectors stay visible over it.
     if overlay.main.is_none() {
         let size = (rect.h as f32 / 8.0).clamp(8.0, 24.0);
         let tw = text_width(size, "no line") as i32;
@@ -346,6 +344,32 @@ fn draw_inset(frame: &mut RgbaImage, rect: Rect, inset: &RgbaImage, overlay: &In
         );
         draw_text(frame, x, y, size, "no line", NO_LINE_RGBA);
     }
+
+    // Vectors, clipped to the inset.
+    let mut sub = SubImage::new(frame, rect);
+    let cell = rect.w as f32 / GRID_WIDTH;
+    for v in &overlay.vectors {
+        let a = Layout::grid_to_pixel(&rect, v[0], v[1]);
+        let b = Layout::grid_to_pixel(&rect, v[2], v[3]);
+        sub.line(a, b, VECTOR_THICKNESS, VECTOR_RGBA);
+    }
+    let ring_r = (1.5 * cell).max(2.5);
+    for p in &overlay.intersections {
+        let c = Layout::grid_to_pixel(&rect, p[0], p[1]);
+        sub.circle(c, ring_r, 1.5, INTERSECTION_RGBA);
+    }
+    if let Some(v) = overlay.main {
+        let a = Layout::grid_to_pixel(&rect, v[0], v[1]);
+        let b = Layout::grid_to_pixel(&rect, v[2], v[3]);
+        sub.arrow(
+            a,
+            b,
+            MAIN_VECTOR_THICKNESS,
+            (2.5 * cell).max(6.0),
+            MAIN_VECTOR_RGBA,
+        );
+    }
+    sub.finish();
 }
 
 /// Draws onto a rectangle of a frame through a scratch image, so lines are clipped to the
@@ -471,6 +495,16 @@ pub fn draw_line(
     let r = thickness / 2.0;
     // Reach of a pixel that gets any coverage: r + 0.5 from the segment (plus slack).
     let reach = r + 1.0;
+    // Clip to the image grown by `reach` first, so far-away endpoints lose no precision.
+    let Some((from, to)) = clip_segment(
+        from,
+        to,
+        reach,
+        w as f32 - 1.0 + reach,
+        h as f32 - 1.0 + reach,
+    ) else {
+        return;
+    };
     let ymin = (from.1.min(to.1) - reach).floor().max(0.0);
     let ymax = (from.1.max(to.1) + reach).ceil().min(h as f32 - 1.0);
     if ymin > ymax {
@@ -495,6 +529,49 @@ pub fn draw_line(
             }
         }
     }
+}
+
+/// Clips segment `a`-`b` to the box `[-m, xmax] x [-m, ymax]` (Liang-Barsky, in f64).
+fn clip_segment(
+    a: (f32, f32),
+    b: (f32, f32),
+    m: f32,
+    xmax: f32,
+    ymax: f32,
+) -> Option<((f32, f32), (f32, f32))> {
+    let (ax, ay) = (f64::from(a.0), f64::from(a.1));
+    let (dx, dy) = (f64::from(b.0) - ax, f64::from(b.1) - ay);
+    let (lo_x, lo_y, hi_x, hi_y) = (
+        -f64::from(m),
+        -f64::from(m),
+        f64::from(xmax),
+        f64::from(ymax),
+    );
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (p, q) in [
+        (-dx, ax - lo_x),
+        (dx, hi_x - ax),
+        (-dy, ay - lo_y),
+        (dy, hi_y - ay),
+    ] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let t = q / p;
+            if p < 0.0 {
+                t0 = t0.max(t);
+            } else {
+                t1 = t1.min(t);
+            }
+        }
+    }
+    if t0 > t1 {
+        return None;
+    }
+    let at = |t: f64| ((ax + t * dx) as f32, (ay + t * dy) as f32);
+    Some((at(t0), at(t1)))
 }
 
 /// The x extent of the part of segment `a`-`b` with `y0 <= y <= y1`, if any.
@@ -529,8 +606,10 @@ pub fn draw_circle(
     thickness: f32,
     rgba: Rgba<u8>,
 ) {
-    if !(centre.0.is_finite() && centre.1.is_finite() && radius.is_finite())
-        || !thickness.is_finite()
+    if !(centre.0.is_finite()
+        && centre.1.is_finite()
+        && radius.is_finite()
+        && thickness.is_finite())
         || thickness <= 0.0
         || radius < 0.0
     {
@@ -745,14 +824,22 @@ mod tests {
     #[test]
     fn layout_640x480_matches_docs() {
         let l = Layout::new(640, 480);
-        assert_eq!(l.caption, Rect { x: 0, y: 0, w: 640, h: 22 });
+        assert_eq!(
+            l.caption,
+            Rect {
+                x: 0,
+                y: 0,
+                w: 640,
+                h: 22
+            }
+        );
         let xs: Vec<i32> = l.insets.iter().map(|r| r.x).collect();
         assert_eq!(xs, vec![9, 219, 429]);
         for r in &l.insets {
             assert_eq!((r.y, r.w, r.h), (339, 202, 133));
             // Inside the frame, borders included, and below the caption.
-            assert!(r.x >= 1 && r.x + r.w as i32 + 1 <= 640);
-            assert!(r.y + r.h as i32 + 1 <= 480);
+            assert!(r.x >= 1 && r.x + (r.w as i32) < 640);
+            assert!(r.y + (r.h as i32) < 480);
             assert!(l.labels[0].y > l.caption.h as i32);
         }
     }
@@ -820,7 +907,16 @@ mod tests {
         fill_triangle(&mut img, (0.0, 0.0), (1.0, 1.0), (2.0, 2.0), c);
         draw_arrow(&mut img, (1.0, 1.0), (1.0, 1.0), 2.0, 4.0, c);
         draw_arrow(&mut img, (1.0, 1.0), (8.0, 8.0), 2.0, f32::NAN, c);
-        fill_rect(&mut img, Rect { x: -5, y: 8, w: u32::MAX, h: u32::MAX }, c);
+        fill_rect(
+            &mut img,
+            Rect {
+                x: -5,
+                y: 8,
+                w: u32::MAX,
+                h: u32::MAX,
+            },
+            c,
+        );
         assert_eq!(*img.get_pixel(9, 9), c);
         let mut empty = RgbaImage::new(0, 0);
         draw_line(&mut empty, (0.0, 0.0), (3.0, 3.0), 2.0, c);
@@ -867,7 +963,16 @@ mod tests {
     #[test]
     fn alpha_blend_halfway() {
         let mut img = blank(4, 4);
-        fill_rect(&mut img, Rect { x: 0, y: 0, w: 4, h: 4 }, Rgba([255, 255, 255, 128]));
+        fill_rect(
+            &mut img,
+            Rect {
+                x: 0,
+                y: 0,
+                w: 4,
+                h: 4,
+            },
+            Rgba([255, 255, 255, 128]),
+        );
         let p = img.get_pixel(1, 1);
         assert!((127..=129).contains(&p[0]), "{p:?}");
         assert_eq!(p[3], 255);

@@ -54,8 +54,8 @@ use image::codecs::gif::{GifEncoder, Repeat};
 use image::{Delay, Frame, RgbaImage};
 use muxide::fragmented::{FragmentConfig, FragmentedMuxer};
 use openh264::encoder::{
-    BitRate, Complexity, Encoder, EncoderConfig, FrameRate, FrameType, IntraFramePeriod,
-    QpRange, RateControlMode, SpsPpsStrategy, UsageType, VuiConfig,
+    BitRate, Complexity, Encoder, EncoderConfig, FrameRate, FrameType, IntraFramePeriod, QpRange,
+    RateControlMode, SpsPpsStrategy, UsageType, VuiConfig,
 };
 use openh264::formats::YUVSource;
 use openh264::{OpenH264API, Timestamp};
@@ -68,6 +68,8 @@ pub const MAX_GIF_FPS: u32 = 100;
 pub const MAX_MP4_LONG_SIDE: u32 = 3840;
 /// Largest MP4 frame short side, in pixels.
 pub const MAX_MP4_SHORT_SIDE: u32 = 2160;
+/// Smallest MP4 frame side after padding, in pixels (OpenH264 limit).
+pub const MIN_MP4_SIDE: u32 = 16;
 /// NeuQuant speed used for GIF frames of more than 256 colours (1 best .. 30 fastest).
 pub const GIF_SPEED: i32 = 10;
 /// MP4 media ticks per frame (the timescale is `fps` times this).
@@ -301,8 +303,8 @@ impl VideoWriter {
     /// Creates (truncates) the file at `path` for a `width` x `height` pixel video at `fps`
     /// frames per second (MP4: 1 ..= [`MAX_FPS`]; GIF: 1 ..= [`MAX_GIF_FPS`]).
     ///
-    /// Sizes: MP4 up to 3840 x 2160 either way round after padding odd sides to even; GIF up
-    /// to 65535 x 65535. Zero sizes are refused.
+    /// Sizes: MP4 from 16 x 16 up to 3840 x 2160 either way round, after padding odd sides
+    /// to even (so 15 is allowed, 14 is not); GIF from 1 x 1 up to 65535 x 65535.
     pub fn create(
         path: impl AsRef<Path>,
         format: VideoFormat,
@@ -332,13 +334,9 @@ impl VideoWriter {
             VideoFormat::Mp4 => {
                 let (pw, ph) = (width + width % 2, height + height % 2);
                 let (long, short) = (pw.max(ph), pw.min(ph));
-                if width == 0
-                    || height == 0
-                    || long > MAX_MP4_LONG_SIDE
-                    || short > MAX_MP4_SHORT_SIDE
-                {
+                if short < MIN_MP4_SIDE || long > MAX_MP4_LONG_SIDE || short > MAX_MP4_SHORT_SIDE {
                     return Err(size_err(
-                        "1..=3840 by 1..=2160 (either way round, after padding odd sides)",
+                        "16..=3840 by 16..=2160 (either way round, after padding odd sides)",
                     ));
                 }
             }
@@ -575,7 +573,7 @@ impl Mp4Sink {
             .rate_control_mode(RateControlMode::Bitrate)
             .skip_frames(false)
             .num_threads(1)
-            .usage_type(UsageType::CameraVideoNonRealTime)
+            .usage_type(UsageType::CameraVideoRealTime)
             .sps_pps_strategy(SpsPpsStrategy::ConstantId)
             .complexity(Complexity::Medium)
             .intra_frame_period(IntraFramePeriod::from_num_frames(s.gop_frames))
@@ -769,8 +767,8 @@ fn boxes(data: &[u8], start: usize, end: usize) -> Vec<(usize, [u8; 4], usize, u
     let mut out = Vec::new();
     let mut pos = start;
     while pos + 8 <= end {
-        let size = u32::from_be_bytes([data[pos], data[pos + 1], data[pos + 2], data[pos + 3]])
-            as usize;
+        let size =
+            u32::from_be_bytes([data[pos], data[pos + 1], data[pos + 2], data[pos + 3]]) as usize;
         if size < 8 || pos + size > end {
             break;
         }
@@ -785,9 +783,7 @@ fn boxes(data: &[u8], start: usize, end: usize) -> Vec<(usize, [u8; 4], usize, u
 fn find_box(data: &[u8], path: &[&[u8; 4]]) -> Option<(usize, usize)> {
     let (mut start, mut end) = (0, data.len());
     for typ in path {
-        let (_, _, p, e) = boxes(data, start, end)
-            .into_iter()
-            .find(|b| &b.1 == *typ)?;
+        let (_, _, p, e) = boxes(data, start, end).into_iter().find(|b| &b.1 == *typ)?;
         start = p;
         end = e;
     }
@@ -993,9 +989,14 @@ mod tests {
 
     #[test]
     fn annex_b_split() {
-        let s = [0, 0, 0, 1, 0x67, 1, 2, 0, 0, 1, 0x68, 3, 0, 0, 0, 1, 0x65, 4, 5];
+        let s = [
+            0, 0, 0, 1, 0x67, 1, 2, 0, 0, 1, 0x68, 3, 0, 0, 0, 1, 0x65, 4, 5,
+        ];
         let n = split_annex_b(&s);
-        assert_eq!(n, vec![&[0x67, 1, 2][..], &[0x68, 3][..], &[0x65, 4, 5][..]]);
+        assert_eq!(
+            n,
+            vec![&[0x67, 1, 2][..], &[0x68, 3][..], &[0x65, 4, 5][..]]
+        );
         assert!(split_annex_b(&[]).is_empty());
         assert_eq!(split_annex_b(&[0x65, 1]), vec![&[0x65, 1][..]]);
     }
