@@ -7,10 +7,12 @@
 //!
 //! # MP4 (H.264)
 //! - Encoder: OpenH264, single-threaded, constant settings (see [`Mp4Settings`]): bitrate
-//!   rate control at about 0.22 bit per pixel per frame (2.0 Mbit/s at 640 x 480 x 30 fps),
-//!   no frame skipping, an IDR frame every `fps` frames (1 s), Baseline-like stream with no
-//!   B-frames. Colour: full RGB -> BT.601 limited-range YUV 4:2:0 (integer maths), signalled
-//!   in the SPS; alpha is ignored.
+//!   rate control with a ceiling of about 0.22 bit per pixel per frame (2.05 Mbit/s at
+//!   640 x 480 x 30 fps) and QP 12 ..= 36, so simple scenes (flat floor, lines, text) stay
+//!   at the fine end, well under the ceiling (about 100 KiB per second of video); no frame
+//!   skipping (every pushed frame is one sample); an IDR frame every `fps` frames (1 s);
+//!   Constrained Baseline profile (no B-frames). Colour: RGB -> BT.601 limited-range YUV
+//!   4:2:0 (integer maths), signalled in the SPS; alpha is ignored.
 //! - Odd sizes: H.264 4:2:0 needs even dimensions, so an odd width (height) is *padded* by
 //!   one column (row) that repeats the last one; the file then reports the padded size
 //!   ([`VideoStats::width`], [`VideoStats::height`]). Nothing of the frame is cropped.
@@ -74,6 +76,8 @@ pub const MIN_MP4_SIDE: u32 = 16;
 pub const GIF_SPEED: i32 = 10;
 /// MP4 media ticks per frame (the timescale is `fps` times this).
 pub const MP4_TICKS_PER_FRAME: u32 = 1000;
+/// `ENCODER_OPTION_TRACE_LEVEL` of OpenH264's C API (`codec_app_def.h`).
+const ENCODER_OPTION_TRACE_LEVEL: std::os::raw::c_int = 25;
 
 /// Output container/codec.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -387,8 +391,9 @@ impl VideoWriter {
     }
 
     /// Appends one frame, shown at `frames() / fps` s for `1 / fps` s. The frame must have
-    /// the size given to [`create`](Self::create). After an error the writer is closed and
-    /// later calls return [`VideoError::Failed`].
+    /// the size given to [`create`](Self::create) (else [`VideoError::FrameSize`], and the
+    /// writer goes on). After an encoder, muxer or I/O error the writer is closed: later
+    /// calls return [`VideoError::Failed`] and the file keeps what was written before.
     pub fn push(&mut self, frame: &RgbaImage) -> Result<(), VideoError> {
         if frame.dimensions() != (self.width, self.height) {
             return Err(VideoError::FrameSize {
@@ -583,8 +588,23 @@ impl Mp4Sink {
             .long_term_reference(false)
             .qp(QpRange::new(s.qp_min, s.qp_max))
             .vui(VuiConfig::bt601());
-        let encoder = Encoder::with_api_config(OpenH264API::from_source(), config)
+        let mut encoder = Encoder::with_api_config(OpenH264API::from_source(), config)
             .map_err(|e| e.to_string())?;
+        // OpenH264 logs warnings to stderr while it initialises, before the wrapper applies
+        // the configured (quiet) trace level; one is that bitrate control works less well
+        // without frame skipping, which we keep off on purpose. Silence it up front.
+        let mut level: u32 = 0; // WELS_LOG_QUIET
+                                // SAFETY: the raw encoder exists (created above) and the trace level is the one
+                                // option OpenH264 accepts before initialisation; `level` outlives the call, which
+                                // only reads it. No parameter the wrapper relies on is touched.
+        let rc = unsafe {
+            encoder
+                .raw_api()
+                .set_option(ENCODER_OPTION_TRACE_LEVEL, (&raw mut level).cast())
+        };
+        if rc != 0 {
+            return Err(format!("setting the trace level failed ({rc})"));
+        }
         Ok(Mp4Sink {
             encoder,
             picture: I420::new(pw as usize, ph as usize),
