@@ -1043,6 +1043,12 @@ mod tests {
     }
 
     #[test]
+    fn writer_can_move_to_another_thread() {
+        fn assert_send<T: Send>() {}
+        assert_send::<VideoWriter>();
+    }
+
+    #[test]
     fn settings_for_vga() {
         let s = Mp4Settings::for_video(640, 480, 30);
         assert_eq!(s.bitrate_bps, 2_048_000);
