@@ -14,5 +14,6 @@ pub mod render;
 pub mod run;
 pub mod sensing;
 pub mod sim;
+pub mod sweep;
 pub mod track;
 pub mod vision;

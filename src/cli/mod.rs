@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 mod bench;
 mod check;
 mod run;
+mod sweep;
 
 /// pixytrack: a 3D simulator of a differential-drive robot that tracks a circular line with
 /// three Pixy2 cameras and a sliding-mode controller.
@@ -25,6 +26,8 @@ enum Command {
     Check(check::CheckArgs),
     /// Measure simulated seconds per wall second and the time per stage.
     Bench(bench::BenchArgs),
+    /// Run a grid or Monte Carlo sweep over scenario keys (or merge shards of one).
+    Sweep(sweep::SweepArgs),
 }
 
 /// Parses the arguments and runs the command; errors are printed as one line.
@@ -35,6 +38,7 @@ pub fn main() -> ExitCode {
         Some(Command::Run(a)) => run::execute(&a),
         Some(Command::Check(a)) => check::execute(&a),
         Some(Command::Bench(a)) => bench::execute(&a),
+        Some(Command::Sweep(a)) => sweep::execute(&a),
     };
     match result {
         Ok(code) => code,

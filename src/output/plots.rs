@@ -16,7 +16,7 @@ use super::log::{LogRow, OutputError};
 /// The embedded font used by every plot.
 pub static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
-fn register_font() {
+pub(crate) fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The font is embedded and known valid; a failure here would only lose the labels.
