@@ -8,6 +8,7 @@
 pub mod config;
 pub mod control;
 pub mod estimate;
+pub mod faults;
 pub mod output;
 pub mod plant;
 pub mod render;

@@ -18,12 +18,13 @@ pub struct CheckArgs {
 pub fn execute(a: &CheckArgs) -> anyhow::Result<ExitCode> {
     let sc = super::load_scenario(Some(&a.scenario), &a.set)?;
     println!(
-        "{}: ok ({} s, plant {}, sensors {}, gains {:?})",
+        "{}: ok ({} s, plant {}, sensors {}, gains {:?}, {} fault(s))",
         sc.display_name(),
         sc.duration,
         sc.plant.model.as_str(),
         sc.sensors.model.as_str(),
-        sc.controller.gains
+        sc.controller.gains,
+        sc.faults.len()
     );
     Ok(ExitCode::SUCCESS)
 }

@@ -9,6 +9,7 @@
 use super::{Reading, Sensing, SensingError};
 use crate::config::Scenario;
 use crate::estimate::{Estimator, Segment};
+use crate::faults::FaultSet;
 use crate::plant::PlantState;
 use crate::track::{Pose, SensorRig};
 
@@ -20,6 +21,7 @@ pub struct GeometricSensing {
     radius: f64,
     min_len: f64,
     estimator: Estimator,
+    faults: FaultSet,
 }
 
 impl GeometricSensing {
@@ -37,6 +39,7 @@ impl GeometricSensing {
                 sc.estimator.chord_correction,
                 Some(sc.track.center),
             ),
+            faults: FaultSet::new(sc),
         }
     }
 
@@ -52,7 +55,14 @@ impl GeometricSensing {
 
 impl Sensing for GeometricSensing {
     fn sense(&mut self, t: f64, state: &PlantState) -> Result<Reading, SensingError> {
-        let segments = self.segments(&state.pose);
+        let mut segments = self.segments(&state.pose);
+        // Of the faults, ideal sensors meet only a dead camera; visual faults need the
+        // rendered-camera model.
+        for (i, s) in segments.iter_mut().enumerate() {
+            if self.faults.dead(i, t) {
+                *s = None;
+            }
+        }
         let estimate = self.estimator.estimate(&segments, &state.odometry);
         Ok(Reading {
             t,
