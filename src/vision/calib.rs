@@ -11,9 +11,12 @@
 //!
 //! `x = (gx + 0.5) * w / 79.5`, `y = (gy + 0.5) * l / 52`.
 //!
-//! Measured on rendered lines (draw at known metres, detect, map back), this removes the
-//! -0.5-cell bias of the corner convention (`x = gx * w / 79.5`), and the 79.5 divisor removes
-//! the bias that grows toward the right border with a 79-cell divisor.
+//! Measured on rendered lines (40 vertical lines drawn at known x across the footprint and 30
+//! horizontal lines at known y, detected, mapped back; test `calibration_convention_removes_bias`):
+//! mean bias in cells with this convention -0.08 (x) and +0.07 (y), max error 0.6 cells
+//! (the cell quantization); with the corner convention (`x = gx * w / 79.5`) -0.58 and -0.43;
+//! with the cell centre but 79 cells across (`x = (gx + 0.5) * w / 79`) +0.18, growing toward
+//! the right border.
 
 use serde::Serialize;
 
@@ -75,7 +78,10 @@ mod tests {
         // 4 mm cells: 79.5 x 4 mm by 52 x 4 mm.
         let fp = [79.5 * 0.004, 52.0 * 0.004];
         let [x, y] = grid_to_sensor(0.0, 0.0, fp);
-        assert!((x - 0.002).abs() < 1e-12 && (y - 0.002).abs() < 1e-12, "{x} {y}");
+        assert!(
+            (x - 0.002).abs() < 1e-12 && (y - 0.002).abs() < 1e-12,
+            "{x} {y}"
+        );
         let [x, y] = grid_to_sensor(78.0, 51.0, fp);
         assert!((x - 0.314).abs() < 1e-12 && (y - 0.206).abs() < 1e-12);
     }

@@ -669,6 +669,20 @@ mod tests {
     }
 
     #[test]
+    fn grid_ascii_shows_a_traced_line() {
+        let mut px = vec![200u8; crate::vision::WORK_WIDTH * crate::vision::WORK_HEIGHT];
+        for row in px.chunks_exact_mut(crate::vision::WORK_WIDTH) {
+            row[300..320].fill(40);
+        }
+        let img = WorkingImage::from_working_pixels(px).unwrap();
+        let s = crate::vision::grid_ascii(&img, &PixyParams::default());
+        let rows: Vec<&str> = s.lines().take(GRID_HEIGHT).collect();
+        assert!(rows.iter().all(|r| r.len() == GRID_WIDTH));
+        assert!(rows.iter().all(|r| r.as_bytes()[38] == b'A'), "{s}");
+        assert!(s.contains("traced 1: (38, 51) -> (38, 0), 52 cells"), "{s}");
+    }
+
+    #[test]
     fn match_cost_ignores_endpoint_order() {
         let a = [[0.0, 0.0], [10.0, 0.0]];
         let b = [[10.0, 1.0], [0.0, 1.0]];

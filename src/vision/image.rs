@@ -96,16 +96,18 @@ impl WorkingImage {
 
     /// Area-wise resampling of channel `channel` of an interleaved `channels`-byte image.
     fn resampled(sw: usize, sh: usize, channels: usize, channel: usize, data: &[u8]) -> Self {
-        let rows = area_weights(sh, WORK_HEIGHT);
-        let cols = area_weights(sw, WORK_WIDTH);
+        let rows = AreaWeights::new(sh, WORK_HEIGHT);
+        let cols = AreaWeights::new(sw, WORK_WIDTH);
         // Vertical pass first: it shrinks tall photos before the horizontal pass.
         let mut mid = vec![0f32; WORK_HEIGHT * sw];
-        for (oy, taps) in rows.iter().enumerate() {
+        for oy in 0..WORK_HEIGHT {
             let out = &mut mid[oy * sw..(oy + 1) * sw];
-            for &(sy, w) in taps {
+            for (sy, w) in rows.taps(oy) {
                 let src = &data[sy * sw * channels..(sy + 1) * sw * channels];
-                for (o, px) in out.iter_mut().zip(src.chunks_exact(channels)) {
-                    *o += w * f32::from(px[channel]);
+                match channels {
+                    1 => accumulate::<1>(out, src, channel, w),
+                    3 => accumulate::<3>(out, src, channel, w),
+                    _ => accumulate::<4>(out, src, channel, w),
                 }
             }
         }
@@ -113,12 +115,21 @@ impl WorkingImage {
         for oy in 0..WORK_HEIGHT {
             let src = &mid[oy * sw..(oy + 1) * sw];
             let out = &mut pixels[oy * WORK_WIDTH..(oy + 1) * WORK_WIDTH];
-            for (o, taps) in out.iter_mut().zip(&cols) {
-                let v: f32 = taps.iter().map(|&(sx, w)| w * src[sx]).sum();
+            for (ox, o) in out.iter_mut().enumerate() {
+                let w = &cols.weights[cols.offsets[ox]..cols.offsets[ox + 1]];
+                let s = &src[cols.first[ox]..cols.first[ox] + w.len()];
+                let v: f32 = w.iter().zip(s).map(|(w, s)| w * s).sum();
                 *o = (v + 0.5).clamp(0.0, 255.0) as u8;
             }
         }
         Self { pixels }
+    }
+}
+
+/// `out[x] += w * src[x * CH + channel]` over a row.
+fn accumulate<const CH: usize>(out: &mut [f32], src: &[u8], channel: usize, w: f32) {
+    for (o, px) in out.iter_mut().zip(src.chunks_exact(CH)) {
+        *o += w * f32::from(px[channel]);
     }
 }
 
@@ -141,24 +152,53 @@ fn check_buffer(width: u32, height: u32, channels: u32, len: usize) -> Result<()
 
 /// For each of `dst` output samples, the source samples it overlaps and their weights
 /// (overlap length / output footprint, summing to 1), when `src` samples are stretched onto
-/// `dst` samples edge to edge.
-fn area_weights(src: usize, dst: usize) -> Vec<Vec<(usize, f32)>> {
-    let scale = src as f64 / dst as f64;
-    (0..dst)
-        .map(|i| {
+/// `dst` samples edge to edge. Stored flat: output `i` has taps `first[i]..` of `weight[i]`.
+struct AreaWeights {
+    /// First source sample of each output sample.
+    first: Vec<usize>,
+    /// Offsets into `weights` (len = dst + 1).
+    offsets: Vec<usize>,
+    weights: Vec<f32>,
+}
+
+impl AreaWeights {
+    fn new(src: usize, dst: usize) -> Self {
+        let scale = src as f64 / dst as f64;
+        let mut first = Vec::with_capacity(dst);
+        let mut offsets = Vec::with_capacity(dst + 1);
+        let mut weights = Vec::with_capacity(dst * 3);
+        offsets.push(0);
+        for i in 0..dst {
             // Exact for integer multiples: (i * src) / dst, not i * (src / dst).
             let a = (i * src) as f64 / dst as f64;
             let b = ((i + 1) * src) as f64 / dst as f64;
-            let first = a.floor() as usize;
-            let last = (b.ceil() as usize).min(src).max(first + 1);
-            (first..last)
-                .filter_map(|s| {
-                    let overlap = (b.min((s + 1) as f64) - a.max(s as f64)).max(0.0);
-                    (overlap > 1e-12).then_some((s, (overlap / scale) as f32))
-                })
-                .collect()
-        })
-        .collect()
+            let mut lo = a.floor() as usize;
+            let hi = (b.ceil() as usize).min(src).max(lo + 1);
+            // Skip slivers from rounding at the start.
+            while lo + 1 < hi && (lo + 1) as f64 - a <= 1e-12 {
+                lo += 1;
+            }
+            first.push(lo);
+            for s in lo..hi {
+                let overlap = (b.min((s + 1) as f64) - a.max(s as f64)).max(0.0);
+                weights.push((overlap / scale) as f32);
+            }
+            offsets.push(weights.len());
+        }
+        Self {
+            first,
+            offsets,
+            weights,
+        }
+    }
+
+    /// (source index, weight) of output sample `i`.
+    fn taps(&self, i: usize) -> impl Iterator<Item = (usize, f32)> + '_ {
+        let w = &self.weights[self.offsets[i]..self.offsets[i + 1]];
+        w.iter()
+            .enumerate()
+            .map(move |(k, &w)| (self.first[i] + k, w))
+    }
 }
 
 #[cfg(test)]
@@ -169,12 +209,12 @@ mod tests {
     fn weights_sum_to_one_for_many_sizes() {
         for src in [1usize, 2, 3, 103, 104, 105, 208, 316, 636, 637, 1296, 4000] {
             for dst in [WORK_WIDTH, WORK_HEIGHT] {
-                let w = area_weights(src, dst);
-                assert_eq!(w.len(), dst);
-                for taps in &w {
-                    let s: f32 = taps.iter().map(|t| t.1).sum();
+                let w = AreaWeights::new(src, dst);
+                assert_eq!(w.first.len(), dst);
+                for i in 0..dst {
+                    let s: f32 = w.taps(i).map(|t| t.1).sum();
                     assert!((s - 1.0).abs() < 1e-4, "src {src} dst {dst} sum {s}");
-                    assert!(taps.iter().all(|t| t.0 < src));
+                    assert!(w.taps(i).all(|t| t.0 < src));
                 }
             }
         }

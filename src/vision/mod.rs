@@ -66,11 +66,14 @@ pub fn extract_sequence(
     Ok(out)
 }
 
-/// TEMPORARY debugging dump.
-#[doc(hidden)]
-pub fn debug_dump(img: &WorkingImage, params: &PixyParams) -> String {
-    let e = edges::EdgeSettings::new(params);
-    let flags = edges::detect(img, &e);
+/// A text picture of what the line program saw in one image, for diagnosing detection:
+/// the 79 x 52 grid, one character a cell (`.` no crossing; `h`, `v`, `b`: horizontal-scan,
+/// vertical-scan or both crossings not part of any line; `A`..`Z`: cells of traced line
+/// 1..26, wrapping), then the traced lines, then the lines and intersections left after the
+/// intersection cleanup, in grid cells. Tracking state is not involved.
+pub fn grid_ascii(img: &WorkingImage, params: &PixyParams) -> String {
+    use std::fmt::Write;
+    let flags = edges::detect(img, &edges::EdgeSettings::new(params));
     let (lines, labels) = trace::trace_lines(&flags);
     let g = intersect::build(
         &lines,
@@ -78,33 +81,40 @@ pub fn debug_dump(img: &WorkingImage, params: &PixyParams) -> String {
         params.max_merge_dist,
         params.min_line_length,
     );
-    let mut s = String::new();
+    let mut s = String::with_capacity((GRID_WIDTH + 1) * GRID_HEIGHT + 256);
     for y in 0..GRID_HEIGHT {
         for x in 0..GRID_WIDTH {
-            let f = flags[y * GRID_WIDTH + x];
-            let l = labels[y * GRID_WIDTH + x];
-            s.push(match (f, l) {
+            let i = y * GRID_WIDTH + x;
+            s.push(match (flags[i], labels[i]) {
                 (0, _) => '.',
-                (_, 0) => ['?', 'h', 'v', 'b'][f as usize],
-                (_, l) => (b'A' + (l - 1) % 26) as char,
+                (f, 0) => ['.', 'h', 'v', 'b'][usize::from(f & 3)],
+                (_, l) => char::from(b'A' + (l - 1) % 26),
             });
         }
         s.push('\n');
     }
     for (i, l) in lines.iter().enumerate() {
-        s.push_str(&format!(
-            "traced {i}: {:?} -> {:?} ({} pts) {:?}\n",
-            l.points[0],
-            l.points.last().unwrap(),
-            l.points.len(),
-            l.points
-        ));
+        let (a, b) = (l.points[0], l.points[l.points.len() - 1]);
+        let _ = writeln!(
+            s,
+            "traced {}: ({}, {}) -> ({}, {}), {} cells",
+            i + 1,
+            a[0],
+            a[1],
+            b[0],
+            b[1],
+            l.points.len()
+        );
     }
     for l in g.lines.iter().filter(|l| l.alive) {
-        s.push_str(&format!("line {:?} ends {:?}\n", l.p, l.ends));
+        let _ = writeln!(
+            s,
+            "line ({:.1}, {:.1}) -> ({:.1}, {:.1})",
+            l.p[0][0], l.p[0][1], l.p[1][0], l.p[1][1]
+        );
     }
-    for (i, n) in g.inters.iter().enumerate().filter(|n| n.1.alive) {
-        s.push_str(&format!("inter {i} {:?}\n", n.pos));
+    for n in g.inters.iter().filter(|n| n.alive) {
+        let _ = writeln!(s, "intersection ({:.1}, {:.1})", n.pos[0], n.pos[1]);
     }
     s
 }

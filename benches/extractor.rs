@@ -1,0 +1,55 @@
+//! Microseconds per frame of the Pixy2-like extractor on one typical view: a curved line
+//! (an arc of a circle, as a Pixy2 sees the track) on a noisy floor, 316 x 208 RGBA.
+//!
+//! `frame`: RGBA -> 636 x 104 working image resample + `process`.
+//! `process`: `process` alone on a prepared working image.
+//! `resample`: the RGBA -> working image step alone.
+
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use pixytrack::vision::synth::{Scene, Stroke, VIEW_HEIGHT, VIEW_WIDTH};
+use pixytrack::vision::{Extractor, PixyParams, WorkingImage};
+
+fn typical_view() -> Vec<u8> {
+    Scene {
+        strokes: vec![Stroke::Circle {
+            centre: [-260.0, 150.0],
+            radius: 430.0,
+            width: 8.0,
+        }],
+        noise_sigma: 5.0,
+        seed: 1,
+        ..Scene::default()
+    }
+    .render_rgba()
+}
+
+fn bench(c: &mut Criterion) {
+    let rgba = typical_view();
+    let img = WorkingImage::from_rgba(VIEW_WIDTH, VIEW_HEIGHT, &rgba).unwrap();
+
+    c.bench_function("extractor/frame (resample + process)", |b| {
+        let mut ex = Extractor::new(PixyParams::default());
+        let mut t = 0u32;
+        b.iter(|| {
+            let img = WorkingImage::from_rgba(VIEW_WIDTH, VIEW_HEIGHT, black_box(&rgba)).unwrap();
+            t = t.wrapping_add(17);
+            black_box(ex.process(&img, t))
+        })
+    });
+
+    c.bench_function("extractor/process", |b| {
+        let mut ex = Extractor::new(PixyParams::default());
+        let mut t = 0u32;
+        b.iter(|| {
+            t = t.wrapping_add(17);
+            black_box(ex.process(black_box(&img), t))
+        })
+    });
+
+    c.bench_function("extractor/resample", |b| {
+        b.iter(|| WorkingImage::from_rgba(VIEW_WIDTH, VIEW_HEIGHT, black_box(&rgba)).unwrap())
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
