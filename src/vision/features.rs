@@ -67,7 +67,7 @@ pub struct Intersection {
     pub x: u8,
     /// y (cells).
     pub y: u8,
-    /// Number of branches (at most 6 are listed).
+    /// Number of branches listed (at most 6).
     pub n: u8,
     /// Branches sorted by ascending angle, at most 6, including the arriving line.
     pub branches: Vec<Branch>,

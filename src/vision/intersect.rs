@@ -95,17 +95,13 @@ struct Cluster {
     sum: [f32; 2],
     count: f32,
     members: Vec<(usize, Attach)>,
+    /// Bit per line number (lines are at most 127 a frame).
+    lines: u128,
 }
 
 impl Cluster {
     fn pos(&self) -> [f32; 2] {
         [self.sum[0] / self.count, self.sum[1] / self.count]
-    }
-    fn line_count(&self) -> usize {
-        let mut l: Vec<usize> = self.members.iter().map(|m| m.0).collect();
-        l.sort_unstable();
-        l.dedup();
-        l.len()
     }
 }
 
@@ -203,6 +199,10 @@ fn candidates(lines: &[TracedLine], labels: &[u8], m: i32) -> Vec<Candidate> {
     out
 }
 
+fn line_bit(l: usize) -> u128 {
+    1u128 << (l % 128)
+}
+
 /// Merges candidates whose positions are within squared distance `merge2` (closest pair
 /// first, repeatedly), at most [`MAX_CLUSTER_LINES`] lines a cluster; position = mean.
 fn cluster(cands: Vec<Candidate>, merge2: f32) -> Vec<Cluster> {
@@ -212,6 +212,7 @@ fn cluster(cands: Vec<Candidate>, merge2: f32) -> Vec<Cluster> {
             sum: c.pos,
             count: 1.0,
             members: vec![c.a, c.b],
+            lines: line_bit(c.a.0) | line_bit(c.b.0),
         })
         .collect();
     loop {
@@ -222,9 +223,7 @@ fn cluster(cands: Vec<Candidate>, merge2: f32) -> Vec<Cluster> {
                 if d2 > merge2 || best.is_some_and(|b| d2 >= b.2) {
                     continue;
                 }
-                let mut both = cl[i].clone();
-                both.members.extend_from_slice(&cl[j].members);
-                if both.line_count() <= MAX_CLUSTER_LINES {
+                if (cl[i].lines | cl[j].lines).count_ones() as usize <= MAX_CLUSTER_LINES {
                     best = Some((i, j, d2));
                 }
             }
@@ -235,6 +234,7 @@ fn cluster(cands: Vec<Candidate>, merge2: f32) -> Vec<Cluster> {
         cl[i].sum[1] += b.sum[1];
         cl[i].count += b.count;
         cl[i].members.extend(b.members);
+        cl[i].lines |= b.lines;
     }
     cl
 }

@@ -11,6 +11,34 @@
 //!
 //! Grid coordinates are the real API's: x = 0..=78 left to right, y = 0..=51 top to bottom,
 //! raw image space. [`calib`] maps them to metres in a sensor frame.
+//!
+//! JSON of [`Features`] (serde_json): `{"timestamp_ms", "main": null | {x0, y0, x1, y1, index,
+//! flags}, "vectors": [...], "intersections": [{x, y, n, branches: [{index, angle}]}],
+//! "main_intersection": null | {...}}`.
+//!
+//! # Where this differs from the firmware's behaviour, and why
+//! - Vertical scans run on columns 2, 6, 10, ... (not 0, 4, 8, ...), so the two scanned
+//!   columns of a cell sit symmetrically about its centre (removes a 0.19-cell left bias), and
+//!   a vertical crossing opens at the first row of a run of darkening rows rather than the
+//!   latest one (removes a quarter-cell downward bias).
+//! - Crossings centred in the last half cell (columns 632-635, "x = 79") are clamped to x = 78.
+//! - Tracing prefers the diagonal and the sideways group on the side the line has been
+//!   drifting to, never turns sideways against a clear drift (2+ cells over 5 moves), drops
+//!   trailing moves that run back along a thick line, and walks back up to 6 cells from the
+//!   start cell: the start is the leftmost cell of the lowest row, so a shallow line leaving it
+//!   to the left would otherwise lose the cells to its right (up to 2 cells of endpoint error).
+//! - Cleanup merges a nearly straight 2-line intersection (branches >= 135 degrees apart:
+//!   one line traced in two pieces) before the short-stub rule can delete a piece, and
+//!   regardless of the 10-cell border rule; sharper 2-line bends keep the firmware rule.
+//!   An endpoint that meets another line within 2 cells of that line's end attaches to the
+//!   end, not mid-line. Of two branches within 18 degrees the shorter goes, unless it links
+//!   two intersections (then the longer, unless it does too).
+//! - At a turn the arriving line is not a candidate; angles are compared in integer degrees
+//!   as reported; a tie goes to the smaller angle (the right-hand branch).
+//! - Matching is a greedy assignment by ascending cost, established (valid or trailing)
+//!   trackers first, then leading ones: the fixed point of "repeat until stable".
+//! - The intersection reported by getMainFeatures is [`Features::main_intersection`].
+//! - Barcodes are not implemented.
 
 pub mod calib;
 mod edges;
