@@ -1,1 +1,111 @@
 //! Offscreen wgpu rendering: GPU context, floor, Pixy2 cameras, overview, readback.
+//!
+//! The renderer turns poses into images and knows nothing of control:
+//! - [`GpuContext`]: the one device of the process, on the adapter an [`AdapterPreference`] picks.
+//! - [`FloorSpec`] / [`FloorImage`]: the floor picture, made on the CPU, mip-mapped, sampled
+//!   trilinearly (anisotropic where the adapter can).
+//! - [`Renderer::render_pixy`]: three [`PixyCamera`] views in one submission, one readback.
+//! - [`Renderer::render_overview`]: floor, line and robot body for videos.
+//! - [`golden`]: golden-frame comparison for tests and the CLI.
+//!
+//! Colours are plain 8-bit values end to end (no sRGB conversion): a floor texel of value v
+//! renders as v where the view is uniform.
+
+mod camera;
+mod context;
+mod floor;
+pub mod golden;
+mod readback;
+mod renderer;
+mod robot;
+
+use std::path::PathBuf;
+
+pub use camera::{
+    pixy_mounts, pixy_rig, Overlay, OverlayShape, OverviewCamera, OverviewMode, PixyCamera,
+    PIXY_FOV_DEG, PIXY_HEIGHT, PIXY_RESOLUTION, PIXY_SPACING,
+};
+pub use context::{
+    AdapterInfo, AdapterPreference, GpuContext, ADAPTER_ENV, SOFTWARE_DRIVER_PACKAGES,
+};
+pub use floor::{
+    build_mips, mip_level_count, FloorImage, FloorSpec, TexelRect, PAPER_FLOOR_RGB, PAPER_LINE_RGB,
+};
+pub use readback::ReadbackLayout;
+pub use renderer::{Renderer, DEFAULT_BACKGROUND_RGB};
+pub use robot::RobotDraw;
+
+/// WGSL sources, embedded at build time (validated by a test with naga).
+pub mod shaders {
+    /// Textured floor quad.
+    pub const FLOOR: &str = include_str!("../../shaders/floor.wgsl");
+    /// Screen-space overlays of the Pixy2 views.
+    pub const OVERLAY: &str = include_str!("../../shaders/overlay.wgsl");
+    /// Robot body and footprint outlines in the overview.
+    pub const MESH: &str = include_str!("../../shaders/mesh.wgsl");
+    /// (file name, source) of every shader.
+    pub const ALL: [(&str, &str); 3] = [
+        ("floor.wgsl", FLOOR),
+        ("overlay.wgsl", OVERLAY),
+        ("mesh.wgsl", MESH),
+    ];
+}
+
+/// Everything that can go wrong in rendering; every message is one line.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RenderError {
+    /// No adapter fits the preference.
+    #[error(
+        "no GPU adapter for adapter choice '{preference}' (found: {found}); without a GPU, \
+         install Mesa's software drivers: apt-get install {}",
+        SOFTWARE_DRIVER_PACKAGES
+    )]
+    NoAdapter {
+        /// What was asked for.
+        preference: AdapterPreference,
+        /// Adapters that were seen.
+        found: String,
+    },
+    /// An adapter preference string that is not one of [`AdapterPreference::VALUES`].
+    #[error(
+        "unknown adapter '{value}' (from {origin}); expected one of: {}",
+        AdapterPreference::VALUES
+    )]
+    BadAdapterPreference {
+        /// The string given.
+        value: String,
+        /// Where it came from (a flag or the environment variable).
+        origin: String,
+    },
+    /// The adapter would not give a device.
+    #[error("cannot create the GPU device on {0}")]
+    Device(String),
+    /// A floor picture could not be read.
+    #[error("cannot read floor image '{}': {reason}", path.display())]
+    FloorImage {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
+    /// Floor numbers out of range.
+    #[error("invalid floor: {0}")]
+    InvalidFloor(String),
+    /// Camera, overlay or robot numbers out of range.
+    #[error("invalid render input: {0}")]
+    InvalidInput(String),
+    /// The GPU reported an error.
+    #[error("GPU error while {0}")]
+    Gpu(String),
+    /// Reading pixels back failed.
+    #[error("readback failed: {0}")]
+    Readback(String),
+    /// Reading or writing a golden image failed.
+    #[error("golden image '{}': {reason}", path.display())]
+    Golden {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
+}

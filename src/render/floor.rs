@@ -1,0 +1,663 @@
+//! The floor: an RGBA8 image made on the CPU (from the track, or a user's picture), laid on
+//! the plane z = 0 of {G}, and its mip chain.
+//!
+//! Image convention: the image is a map seen from above, north up. Texel (i, j) (column i,
+//! row j from the top) covers x in [i s, (i + 1) s] and y in [H - (j + 1) s, H - j s], where s
+//! is [`FloorImage::metres_per_texel`] and H = rows * s; the image spans [0, cols s] x [0, H].
+//!
+//! Painting helpers (rings, arcs, discs, arbitrary per-texel edits) are anti-aliased with a
+//! one-texel ramp on the signed distance to the shape's edge, and return the texel rectangle
+//! they touched, so that a fault layer can draw into the floor and re-upload only that part
+//! (see `Renderer::update_floor_region`).
+
+use std::fmt;
+use std::path::Path;
+
+use image::{Rgba, RgbaImage};
+
+use super::RenderError;
+
+/// Default floor colour of the paper set-up: a light floor.
+pub const PAPER_FLOOR_RGB: [u8; 3] = [220, 220, 215];
+/// Default line colour of the paper set-up: black paint.
+pub const PAPER_LINE_RGB: [u8; 3] = [20, 20, 20];
+
+/// A rectangle of texels, `x0..x1` by `y0..y1` (exclusive ends), in image coordinates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct TexelRect {
+    /// First column.
+    pub x0: u32,
+    /// First row (from the top, i.e. the north edge).
+    pub y0: u32,
+    /// One past the last column.
+    pub x1: u32,
+    /// One past the last row.
+    pub y1: u32,
+}
+
+impl TexelRect {
+    /// True when it holds no texel.
+    pub fn is_empty(&self) -> bool {
+        self.x1 <= self.x0 || self.y1 <= self.y0
+    }
+
+    /// Width in texels.
+    pub fn width(&self) -> u32 {
+        self.x1.saturating_sub(self.x0)
+    }
+
+    /// Height in texels.
+    pub fn height(&self) -> u32 {
+        self.y1.saturating_sub(self.y0)
+    }
+
+    /// The smallest rectangle holding both.
+    pub fn union(&self, other: &TexelRect) -> TexelRect {
+        if self.is_empty() {
+            return *other;
+        }
+        if other.is_empty() {
+            return *self;
+        }
+        TexelRect {
+            x0: self.x0.min(other.x0),
+            y0: self.y0.min(other.y0),
+            x1: self.x1.max(other.x1),
+            y1: self.y1.max(other.y1),
+        }
+    }
+
+    /// The rectangle of the next (half-size) mip level that depends on this one.
+    fn next_level(&self, w: u32, h: u32) -> TexelRect {
+        TexelRect {
+            x0: (self.x0 / 2).min(w),
+            y0: (self.y0 / 2).min(h),
+            x1: self.x1.div_ceil(2).min(w),
+            y1: self.y1.div_ceil(2).min(h),
+        }
+    }
+}
+
+/// The floor picture: RGBA8 texels of `metres_per_texel` metres on a side.
+#[derive(Clone, PartialEq)]
+pub struct FloorImage {
+    /// Texels, row 0 at the north edge.
+    pub rgba: RgbaImage,
+    /// Edge length of one (square) texel, m.
+    pub metres_per_texel: f64,
+}
+
+impl fmt::Debug for FloorImage {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("FloorImage")
+            .field("texels", &self.rgba.dimensions())
+            .field("metres_per_texel", &self.metres_per_texel)
+            .finish()
+    }
+}
+
+fn check_positive(what: &str, v: f64) -> Result<(), RenderError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(RenderError::InvalidFloor(format!(
+            "{what} must be a positive finite number, got {v}"
+        )))
+    }
+}
+
+fn check_finite(what: &str, v: &[f64]) -> Result<(), RenderError> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(RenderError::InvalidFloor(format!(
+            "{what} must be finite, got {v:?}"
+        )))
+    }
+}
+
+/// Largest texel count per side we build on the CPU (the GPU may take fewer, see the renderer).
+const MAX_TEXELS_PER_SIDE: f64 = 65536.0;
+
+impl FloorImage {
+    /// A uniform floor of `size` (m, x by y) in texels of `metres_per_texel` (m); the image is
+    /// rounded up to whole texels, so its extent may exceed `size` by less than one texel.
+    pub fn filled(
+        size: [f64; 2],
+        metres_per_texel: f64,
+        rgb: [u8; 3],
+    ) -> Result<Self, RenderError> {
+        check_positive("floor size x", size[0])?;
+        check_positive("floor size y", size[1])?;
+        check_positive("metres per texel", metres_per_texel)?;
+        let cols = (size[0] / metres_per_texel - 1e-9).ceil().max(1.0);
+        let rows = (size[1] / metres_per_texel - 1e-9).ceil().max(1.0);
+        if cols > MAX_TEXELS_PER_SIDE || rows > MAX_TEXELS_PER_SIDE {
+            return Err(RenderError::InvalidFloor(format!(
+                "a {} m x {} m floor at {metres_per_texel} m per texel needs {cols} x {rows} \
+                 texels; at most {MAX_TEXELS_PER_SIDE} per side",
+                size[0], size[1]
+            )));
+        }
+        let rgba = RgbaImage::from_pixel(
+            cols as u32,
+            rows as u32,
+            Rgba([rgb[0], rgb[1], rgb[2], 255]),
+        );
+        Ok(Self {
+            rgba,
+            metres_per_texel,
+        })
+    }
+
+    /// The paper's track: a `floor_rgb` floor of `size` (m) with a circle of centre `center`
+    /// (m in {G}), `radius` (m, to the middle of the paint) and `line_width` (m) in `line_rgb`,
+    /// anti-aliased, in texels of `metres_per_texel` (m).
+    pub fn from_circle(
+        size: [f64; 2],
+        center: [f64; 2],
+        radius: f64,
+        line_width: f64,
+        floor_rgb: [u8; 3],
+        line_rgb: [u8; 3],
+        metres_per_texel: f64,
+    ) -> Result<Self, RenderError> {
+        check_finite("circle centre", &center)?;
+        check_positive("circle radius", radius)?;
+        check_positive("line width", line_width)?;
+        let mut img = Self::filled(size, metres_per_texel, floor_rgb)?;
+        img.paint_ring(center, radius, line_width, line_rgb, 1.0);
+        Ok(img)
+    }
+
+    /// A user's picture (PNG, or JPEG/GIF) of the floor seen from above, north up, at
+    /// `metres_per_pixel` (m). Missing or unreadable files give [`RenderError::FloorImage`].
+    pub fn from_png(path: &Path, metres_per_pixel: f64) -> Result<Self, RenderError> {
+        check_positive("metres per pixel", metres_per_pixel)?;
+        let err = |reason: String| RenderError::FloorImage {
+            path: path.to_path_buf(),
+            reason,
+        };
+        let reader = image::ImageReader::open(path)
+            .map_err(|e| err(e.to_string()))?
+            .with_guessed_format()
+            .map_err(|e| err(e.to_string()))?;
+        let rgba = reader.decode().map_err(|e| err(e.to_string()))?.to_rgba8();
+        let (w, h) = rgba.dimensions();
+        if w == 0 || h == 0 {
+            return Err(err("the image is empty".to_string()));
+        }
+        Ok(Self {
+            rgba,
+            metres_per_texel: metres_per_pixel,
+        })
+    }
+
+    /// Size in texels (columns, rows).
+    pub fn dimensions(&self) -> [u32; 2] {
+        let (w, h) = self.rgba.dimensions();
+        [w, h]
+    }
+
+    /// Extent on the floor, m (x, y).
+    pub fn extent(&self) -> [f64; 2] {
+        let [w, h] = self.dimensions();
+        [
+            f64::from(w) * self.metres_per_texel,
+            f64::from(h) * self.metres_per_texel,
+        ]
+    }
+
+    /// Centre of texel (column `i`, row `j`) in {G}, m.
+    pub fn texel_center(&self, i: u32, j: u32) -> [f64; 2] {
+        let s = self.metres_per_texel;
+        let h = f64::from(self.rgba.height());
+        [(f64::from(i) + 0.5) * s, (h - f64::from(j) - 0.5) * s]
+    }
+
+    /// The texels whose centres may lie in the box `min`..`max` (m in {G}), grown by one texel
+    /// on each side, clamped to the image (possibly empty).
+    pub fn texel_rect(&self, min: [f64; 2], max: [f64; 2]) -> TexelRect {
+        let s = self.metres_per_texel;
+        let [w, h] = self.dimensions();
+        let hm = f64::from(h) * s;
+        let clamp = |v: f64, hi: u32| -> u32 {
+            if v.is_nan() || v <= 0.0 {
+                0
+            } else {
+                (v.min(f64::from(hi))) as u32
+            }
+        };
+        TexelRect {
+            x0: clamp((min[0] / s).floor() - 1.0, w),
+            x1: clamp((max[0] / s).ceil() + 1.0, w),
+            y0: clamp(((hm - max[1]) / s).floor() - 1.0, h),
+            y1: clamp(((hm - min[1]) / s).ceil() + 1.0, h),
+        }
+    }
+
+    /// Calls `f(centre_m, texel)` for every texel of `rect` (clamped to the image), row by
+    /// row; the general hook for faults (gaps, fading, stains) that the helpers do not cover.
+    /// Returns the clamped rectangle.
+    pub fn map_region(
+        &mut self,
+        rect: TexelRect,
+        mut f: impl FnMut([f64; 2], &mut Rgba<u8>),
+    ) -> TexelRect {
+        let [w, h] = self.dimensions();
+        let r = TexelRect {
+            x0: rect.x0.min(w),
+            y0: rect.y0.min(h),
+            x1: rect.x1.min(w),
+            y1: rect.y1.min(h),
+        };
+        for j in r.y0..r.y1 {
+            for i in r.x0..r.x1 {
+                let c = self.texel_center(i, j);
+                f(c, self.rgba.get_pixel_mut(i, j));
+            }
+        }
+        r
+    }
+
+    /// Blends `rgb` with opacity `alpha` (0..1) into every texel, weighted by the coverage
+    /// given by `signed_distance` (m; negative inside the shape), over `rect`.
+    fn paint_sdf(
+        &mut self,
+        rect: TexelRect,
+        rgb: [u8; 3],
+        alpha: f64,
+        signed_distance: impl Fn([f64; 2]) -> f64,
+    ) -> TexelRect {
+        let s = self.metres_per_texel;
+        let alpha = if alpha.is_finite() {
+            alpha.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        self.map_region(rect, |p, px| {
+            let d = signed_distance(p);
+            let cover = (0.5 - d / s).clamp(0.0, 1.0) * alpha;
+            if cover > 0.0 {
+                for (c, &target) in px.0.iter_mut().zip(rgb.iter()) {
+                    let v = f64::from(*c) + (f64::from(target) - f64::from(*c)) * cover;
+                    *c = v.round().clamp(0.0, 255.0) as u8;
+                }
+            }
+        })
+    }
+
+    /// Paints a full ring (a circular line) of centre `center` (m), mid radius `radius` (m)
+    /// and width `width` (m) in `rgb` at opacity `alpha` (0..1). Returns the touched texels.
+    pub fn paint_ring(
+        &mut self,
+        center: [f64; 2],
+        radius: f64,
+        width: f64,
+        rgb: [u8; 3],
+        alpha: f64,
+    ) -> TexelRect {
+        let reach = radius + width / 2.0 + self.metres_per_texel;
+        let rect = self.texel_rect(
+            [center[0] - reach, center[1] - reach],
+            [center[0] + reach, center[1] + reach],
+        );
+        let hw = width / 2.0;
+        self.paint_sdf(rect, rgb, alpha, |p| {
+            let r = (p[0] - center[0]).hypot(p[1] - center[1]);
+            (r - radius).abs() - hw
+        })
+    }
+
+    /// Paints the arc of a ring from angle `start` to `end` (rad, counter-clockwise from +x of
+    /// {G} around `center`; `end` may exceed `start` by up to 2 pi), e.g. floor colour over a
+    /// stretch of line for a gap, or a faded colour for worn paint. Returns the touched texels.
+    #[allow(clippy::too_many_arguments)]
+    pub fn paint_ring_arc(
+        &mut self,
+        center: [f64; 2],
+        radius: f64,
+        width: f64,
+        start: f64,
+        end: f64,
+        rgb: [u8; 3],
+        alpha: f64,
+    ) -> TexelRect {
+        use std::f64::consts::TAU;
+        let span = end - start;
+        if !(span.is_finite() && span > 0.0) {
+            return TexelRect::default();
+        }
+        let span = span.min(TAU);
+        let reach = radius + width / 2.0 + self.metres_per_texel;
+        let rect = self.texel_rect(
+            [center[0] - reach, center[1] - reach],
+            [center[0] + reach, center[1] + reach],
+        );
+        let hw = width / 2.0;
+        self.paint_sdf(rect, rgb, alpha, |p| {
+            let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
+            let r = dx.hypot(dy);
+            let radial = (r - radius).abs() - hw;
+            // Angle of p measured from `start`, in [0, 2 pi).
+            let a = (dy.atan2(dx) - start).rem_euclid(TAU);
+            let angular = if a <= span {
+                -(a.min(span - a)) * r
+            } else {
+                (a - span).min(TAU - a) * r
+            };
+            radial.max(angular)
+        })
+    }
+
+    /// Paints a disc of centre `center` and radius `radius` (m), e.g. a stain or an object.
+    pub fn paint_disc(
+        &mut self,
+        center: [f64; 2],
+        radius: f64,
+        rgb: [u8; 3],
+        alpha: f64,
+    ) -> TexelRect {
+        let reach = radius + self.metres_per_texel;
+        let rect = self.texel_rect(
+            [center[0] - reach, center[1] - reach],
+            [center[0] + reach, center[1] + reach],
+        );
+        self.paint_sdf(rect, rgb, alpha, |p| {
+            (p[0] - center[0]).hypot(p[1] - center[1]) - radius
+        })
+    }
+}
+
+/// The floor to render: a picture stretched over [0, size x] x [0, size y] of {G} at z = 0.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FloorSpec {
+    /// Extent, m (x, y); must match the image's extent (see [`FloorSpec::validate`]).
+    pub size: [f64; 2],
+    /// The picture.
+    pub image: FloorImage,
+}
+
+impl FloorSpec {
+    /// The floor covered exactly by `image`.
+    pub fn new(image: FloorImage) -> Self {
+        Self {
+            size: image.extent(),
+            image,
+        }
+    }
+
+    /// A circle track on a plain floor; see [`FloorImage::from_circle`].
+    pub fn circle(
+        size: [f64; 2],
+        center: [f64; 2],
+        radius: f64,
+        line_width: f64,
+        floor_rgb: [u8; 3],
+        line_rgb: [u8; 3],
+        metres_per_texel: f64,
+    ) -> Result<Self, RenderError> {
+        FloorImage::from_circle(
+            size,
+            center,
+            radius,
+            line_width,
+            floor_rgb,
+            line_rgb,
+            metres_per_texel,
+        )
+        .map(Self::new)
+    }
+
+    /// The paper's floor: 4 m x 4 m, circle centre (2, 2), R = 1 m, 0.02 m black line on a light
+    /// floor, 4096 x 4096 texels (0.98 mm each; a Pixy2 pixel sees about 1.6 mm at 0.45 m).
+    pub fn paper() -> Self {
+        Self::circle(
+            [4.0, 4.0],
+            [2.0, 2.0],
+            1.0,
+            0.02,
+            PAPER_FLOOR_RGB,
+            PAPER_LINE_RGB,
+            4.0 / 4096.0,
+        )
+        .expect("the paper floor's constants are valid")
+    }
+
+    /// A user's floor picture at `metres_per_pixel` (m); see [`FloorImage::from_png`].
+    pub fn from_png(path: impl AsRef<Path>, metres_per_pixel: f64) -> Result<Self, RenderError> {
+        FloorImage::from_png(path.as_ref(), metres_per_pixel).map(Self::new)
+    }
+
+    /// Checks that the size is positive and agrees with the image's extent (within 1e-6 of it).
+    pub fn validate(&self) -> Result<(), RenderError> {
+        check_positive("floor size x", self.size[0])?;
+        check_positive("floor size y", self.size[1])?;
+        check_positive("metres per texel", self.image.metres_per_texel)?;
+        let e = self.image.extent();
+        for k in 0..2 {
+            if (self.size[k] - e[k]).abs() > 1e-6 * e[k].max(1.0) {
+                return Err(RenderError::InvalidFloor(format!(
+                    "floor size {:?} m does not match its image, {} x {} texels of {} m = {:?} m",
+                    self.size,
+                    self.image.rgba.width(),
+                    self.image.rgba.height(),
+                    self.image.metres_per_texel,
+                    e
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One 2 x 2 box-filter step: texel (i, j) of the result averages source texels
+/// (2i..2i+1, 2j..2j+1), clamped at the edge (an odd last row or column is dropped).
+fn downsample_into(src: &RgbaImage, dst: &mut RgbaImage, rect: TexelRect) {
+    let (sw, sh) = src.dimensions();
+    for j in rect.y0..rect.y1 {
+        for i in rect.x0..rect.x1 {
+            let x0 = (2 * i).min(sw - 1);
+            let x1 = (2 * i + 1).min(sw - 1);
+            let y0 = (2 * j).min(sh - 1);
+            let y1 = (2 * j + 1).min(sh - 1);
+            let a = src.get_pixel(x0, y0).0;
+            let b = src.get_pixel(x1, y0).0;
+            let c = src.get_pixel(x0, y1).0;
+            let d = src.get_pixel(x1, y1).0;
+            let mut out = [0u8; 4];
+            for k in 0..4 {
+                let sum = u16::from(a[k]) + u16::from(b[k]) + u16::from(c[k]) + u16::from(d[k]);
+                out[k] = ((sum + 2) / 4) as u8;
+            }
+            dst.put_pixel(i, j, Rgba(out));
+        }
+    }
+}
+
+/// Number of levels of a full mip chain for a `w` x `h` image.
+pub fn mip_level_count(w: u32, h: u32) -> u32 {
+    32 - w.max(h).max(1).leading_zeros()
+}
+
+/// The full mip chain of `base` (level 0 is a copy), made with a 2 x 2 box filter in 8-bit
+/// integer arithmetic, so it is the same on every adapter.
+pub fn build_mips(base: &RgbaImage) -> Vec<RgbaImage> {
+    let (w, h) = base.dimensions();
+    let n = mip_level_count(w, h);
+    let mut levels = Vec::with_capacity(n as usize);
+    levels.push(base.clone());
+    for _ in 1..n {
+        let src = levels.last().expect("level 0 exists");
+        let (sw, sh) = src.dimensions();
+        let (dw, dh) = ((sw / 2).max(1), (sh / 2).max(1));
+        let mut dst = RgbaImage::new(dw, dh);
+        downsample_into(
+            src,
+            &mut dst,
+            TexelRect {
+                x0: 0,
+                y0: 0,
+                x1: dw,
+                y1: dh,
+            },
+        );
+        levels.push(dst);
+    }
+    levels
+}
+
+/// Copies `rect` of `base` into level 0 of `levels` and recomputes the texels of every
+/// level that depend on it. Returns the changed rectangle per level.
+pub fn update_mips(levels: &mut [RgbaImage], base: &RgbaImage, rect: TexelRect) -> Vec<TexelRect> {
+    let mut out = Vec::with_capacity(levels.len());
+    if levels.is_empty() {
+        return out;
+    }
+    let (w, h) = levels[0].dimensions();
+    let mut r = TexelRect {
+        x0: rect.x0.min(w),
+        y0: rect.y0.min(h),
+        x1: rect.x1.min(w),
+        y1: rect.y1.min(h),
+    };
+    for j in r.y0..r.y1 {
+        for i in r.x0..r.x1 {
+            levels[0].put_pixel(i, j, *base.get_pixel(i, j));
+        }
+    }
+    out.push(r);
+    for k in 1..levels.len() {
+        let (lw, lh) = levels[k].dimensions();
+        r = r.next_level(lw, lh);
+        let (before, after) = levels.split_at_mut(k);
+        downsample_into(&before[k - 1], &mut after[0], r);
+        out.push(r);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small_track() -> FloorImage {
+        // 0.5 m floor, 2 mm texels, circle of radius 0.15 m, 0.02 m line.
+        FloorImage::from_circle(
+            [0.5, 0.5],
+            [0.25, 0.25],
+            0.15,
+            0.02,
+            [200, 200, 200],
+            [0, 0, 0],
+            0.002,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn circle_is_where_the_maths_says() {
+        let img = small_track();
+        assert_eq!(img.dimensions(), [250, 250]);
+        let s = img.metres_per_texel;
+        for j in 0..250 {
+            for i in 0..250 {
+                let c = img.texel_center(i, j);
+                let r = (c[0] - 0.25).hypot(c[1] - 0.25);
+                let d = (r - 0.15).abs() - 0.01;
+                let v = img.rgba.get_pixel(i, j).0[0];
+                if d < -s {
+                    assert_eq!(v, 0, "inside the line at {c:?}");
+                } else if d > s {
+                    assert_eq!(v, 200, "outside the line at {c:?}");
+                }
+            }
+        }
+        // Total paint equals the annulus area within a fraction of a percent.
+        let ink: f64 = img
+            .rgba
+            .pixels()
+            .map(|p| f64::from(200 - p.0[0]) / 200.0)
+            .sum::<f64>()
+            * s
+            * s;
+        let area = std::f64::consts::TAU * 0.15 * 0.02;
+        assert!((ink - area).abs() < 0.005 * area, "ink {ink} vs {area}");
+    }
+
+    #[test]
+    fn north_is_up() {
+        let img = FloorImage::filled([1.0, 2.0], 0.5, [1, 2, 3]).unwrap();
+        assert_eq!(img.dimensions(), [2, 4]);
+        assert_eq!(img.texel_center(0, 0), [0.25, 1.75]);
+        assert_eq!(img.texel_center(1, 3), [0.75, 0.25]);
+        let r = img.texel_rect([0.6, 0.1], [0.9, 0.4]);
+        assert!(r.x0 <= 1 && r.x1 == 2 && r.y0 <= 3 && r.y1 == 4, "{r:?}");
+    }
+
+    #[test]
+    fn arc_paints_only_its_angles() {
+        let mut img = small_track();
+        let before = img.clone();
+        // Erase the quarter from 0 to 90 degrees.
+        let rect = img.paint_ring_arc(
+            [0.25, 0.25],
+            0.15,
+            0.03,
+            0.0,
+            std::f64::consts::FRAC_PI_2,
+            [200, 200, 200],
+            1.0,
+        );
+        assert!(!rect.is_empty());
+        let probe = |img: &FloorImage, ang: f64| {
+            let x = 0.25 + 0.15 * ang.cos();
+            let y = 0.25 + 0.15 * ang.sin();
+            let i = (x / 0.002) as u32;
+            let j = ((0.5 - y) / 0.002) as u32;
+            img.rgba.get_pixel(i, j).0[0]
+        };
+        assert_eq!(probe(&img, 0.7), 200, "gap painted");
+        assert_eq!(probe(&img, 2.0), 0, "outside the arc untouched");
+        assert_eq!(probe(&img, -0.5), 0, "outside the arc untouched");
+        assert_eq!(probe(&before, 0.7), 0);
+    }
+
+    #[test]
+    fn mips_halve_and_average() {
+        let mut base = RgbaImage::new(4, 2);
+        base.put_pixel(0, 0, Rgba([0, 0, 0, 255]));
+        base.put_pixel(1, 0, Rgba([100, 0, 0, 255]));
+        base.put_pixel(0, 1, Rgba([100, 0, 0, 255]));
+        base.put_pixel(1, 1, Rgba([200, 0, 0, 255]));
+        let levels = build_mips(&base);
+        assert_eq!(levels.len(), 3);
+        assert_eq!(levels[1].dimensions(), (2, 1));
+        assert_eq!(levels[2].dimensions(), (1, 1));
+        assert_eq!(levels[1].get_pixel(0, 0).0[0], 100);
+        assert_eq!(mip_level_count(4096, 4096), 13);
+        assert_eq!(mip_level_count(1, 1), 1);
+        assert_eq!(mip_level_count(5, 3), 3);
+    }
+
+    #[test]
+    fn region_update_matches_a_full_rebuild() {
+        let mut img = small_track();
+        let mut levels = build_mips(&img.rgba);
+        let rect = img.paint_disc([0.31, 0.2], 0.03, [90, 40, 10], 0.8);
+        update_mips(&mut levels, &img.rgba, rect);
+        let full = build_mips(&img.rgba);
+        assert_eq!(levels, full);
+    }
+
+    #[test]
+    fn rejects_bad_floors() {
+        assert!(FloorImage::filled([0.0, 1.0], 0.01, [0; 3]).is_err());
+        assert!(FloorImage::filled([1.0, 1.0], f64::NAN, [0; 3]).is_err());
+        assert!(FloorImage::filled([1e6, 1.0], 1e-3, [0; 3]).is_err());
+        let mut spec = FloorSpec::new(small_track());
+        assert!(spec.validate().is_ok());
+        spec.size = [0.6, 0.5];
+        assert!(spec.validate().is_err());
+    }
+}

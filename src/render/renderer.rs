@@ -1,0 +1,1101 @@
+//! The renderer: pipelines, the floor texture, render targets and readback buffers, all made
+//! once and reused frame to frame.
+
+use std::borrow::Cow;
+use std::ops::Range;
+
+use bytemuck::{Pod, Zeroable};
+use image::RgbaImage;
+use nalgebra::Matrix4;
+
+use super::camera::{Overlay, OverlayShape, OverviewCamera, PixyCamera};
+use super::context::{AdapterInfo, AdapterPreference, GpuContext};
+use super::floor::{build_mips, update_mips, FloorImage, FloorSpec, TexelRect};
+use super::readback::ReadbackLayout;
+use super::robot::{body_mesh, footprint_mesh, MeshVertex, RobotDraw};
+use super::{shaders, RenderError};
+
+/// Colour of whatever lies beyond the floor's edge, 8-bit RGB.
+pub const DEFAULT_BACKGROUND_RGB: [u8; 3] = [96, 96, 96];
+
+const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+const FLOOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+/// Uniform slots: three Pixy2 cameras, then the overview.
+const SLOTS: u64 = 4;
+const OVERVIEW_SLOT: u64 = 3;
+
+/// Per-camera uniform block; matches `struct Camera` in the shaders.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct CameraUniform {
+    view_proj: [[f32; 4]; 4],
+    image_size: [f32; 4],
+    floor_size: [f32; 4],
+}
+
+impl CameraUniform {
+    fn new(m: &Matrix4<f64>, image: [u32; 2], floor: [f64; 2]) -> Self {
+        let mut view_proj = [[0f32; 4]; 4];
+        for (c, col) in view_proj.iter_mut().enumerate() {
+            for (r, v) in col.iter_mut().enumerate() {
+                *v = m[(r, c)] as f32;
+            }
+        }
+        Self {
+            view_proj,
+            image_size: [image[0] as f32, image[1] as f32, 0.0, 0.0],
+            floor_size: [floor[0] as f32, floor[1] as f32, 0.0, 0.0],
+        }
+    }
+}
+
+/// One overlay as the overlay shader takes it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct OverlayInstance {
+    bounds: [f32; 4],
+    geom: [f32; 4],
+    kind_width: [f32; 4],
+    color: [f32; 4],
+}
+
+impl OverlayInstance {
+    fn new(o: &Overlay) -> Self {
+        let (lo, hi) = o.bounds();
+        // One more pixel so that the quad surely covers every pixel the shape can touch.
+        let bounds = [
+            (lo[0] - 1.0) as f32,
+            (lo[1] - 1.0) as f32,
+            (hi[0] + 1.0) as f32,
+            (hi[1] + 1.0) as f32,
+        ];
+        let (kind, geom) = match o.shape {
+            OverlayShape::Disc { center, radius } => (
+                0.0,
+                [center[0] as f32, center[1] as f32, radius as f32, 0.0],
+            ),
+            OverlayShape::Rect { min, max } => (
+                1.0,
+                [min[0] as f32, min[1] as f32, max[0] as f32, max[1] as f32],
+            ),
+        };
+        Self {
+            bounds,
+            geom,
+            kind_width: [kind, o.transition() as f32, 0.0, 0.0],
+            color: [
+                f32::from(o.rgb[0]) / 255.0,
+                f32::from(o.rgb[1]) / 255.0,
+                f32::from(o.rgb[2]) / 255.0,
+                o.alpha.clamp(0.0, 1.0) as f32,
+            ],
+        }
+    }
+}
+
+struct FloorGpu {
+    size: [f64; 2],
+    /// CPU mip chain, level 0 = the image; kept for partial updates.
+    levels: Vec<RgbaImage>,
+    /// First CPU level uploaded (levels above the device's texture size limit are skipped).
+    first_level: usize,
+    texture: wgpu::Texture,
+    bind_group: wgpu::BindGroup,
+}
+
+struct PixyTarget {
+    sizes: [[u32; 2]; 3],
+    /// Top row of each camera's viewport in the shared texture.
+    offsets: [u32; 3],
+    view: wgpu::TextureView,
+    texture: wgpu::Texture,
+    layout: ReadbackLayout,
+    buffer: wgpu::Buffer,
+}
+
+struct OverviewTarget {
+    resolution: [u32; 2],
+    msaa_view: Option<wgpu::TextureView>,
+    resolve: wgpu::Texture,
+    resolve_view: wgpu::TextureView,
+    depth_view: wgpu::TextureView,
+    layout: ReadbackLayout,
+    buffer: wgpu::Buffer,
+}
+
+struct Pipelines {
+    pixy_floor: wgpu::RenderPipeline,
+    pixy_overlay: wgpu::RenderPipeline,
+    overview_floor: wgpu::RenderPipeline,
+    overview_body: wgpu::RenderPipeline,
+    overview_lines: wgpu::RenderPipeline,
+}
+
+/// A growable vertex buffer.
+struct DynBuffer {
+    label: &'static str,
+    buffer: Option<wgpu::Buffer>,
+    capacity: u64,
+}
+
+impl DynBuffer {
+    fn new(label: &'static str) -> Self {
+        Self {
+            label,
+            buffer: None,
+            capacity: 0,
+        }
+    }
+
+    fn upload(&mut self, ctx: &GpuContext, data: &[u8]) -> Option<&wgpu::Buffer> {
+        if data.is_empty() {
+            return None;
+        }
+        let need = data.len() as u64;
+        if self.buffer.is_none() || self.capacity < need {
+            let capacity = need.next_power_of_two().max(1024);
+            self.buffer = Some(ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(self.label),
+                size: capacity,
+                usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }));
+            self.capacity = capacity;
+        }
+        let buffer = self.buffer.as_ref()?;
+        ctx.queue.write_buffer(buffer, 0, data);
+        Some(buffer)
+    }
+}
+
+/// The offscreen renderer: owns the GPU context and everything made on it.
+pub struct Renderer {
+    ctx: GpuContext,
+    floor_layout: wgpu::BindGroupLayout,
+    sampler: wgpu::Sampler,
+    uniforms: wgpu::Buffer,
+    uniform_stride: u64,
+    uniform_group: wgpu::BindGroup,
+    pipes: Pipelines,
+    overview_samples: u32,
+    floor: FloorGpu,
+    pixy: Option<PixyTarget>,
+    overview: Option<OverviewTarget>,
+    overlay_buf: DynBuffer,
+    mesh_buf: DynBuffer,
+    background: [u8; 3],
+}
+
+impl std::fmt::Debug for Renderer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Renderer")
+            .field("adapter", self.ctx.info())
+            .field("floor_size", &self.floor.size)
+            .field("overview_samples", &self.overview_samples)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Runs `f` inside validation and out-of-memory error scopes; a GPU error wins over `f`'s
+/// own result, since it is the cause.
+fn scoped<T>(
+    device: &wgpu::Device,
+    what: &str,
+    f: impl FnOnce() -> Result<T, RenderError>,
+) -> Result<T, RenderError> {
+    let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+    let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let result = f();
+    let v = pollster::block_on(validation.pop());
+    let o = pollster::block_on(oom.pop());
+    match v.or(o) {
+        Some(e) => Err(RenderError::Gpu(format!(
+            "{what}: {}",
+            e.to_string().replace('\n', " ")
+        ))),
+        None => result,
+    }
+}
+
+/// Maps `buffer`, waits for the GPU, and hands the bytes to `f`.
+fn with_mapped<T>(
+    ctx: &GpuContext,
+    buffer: &wgpu::Buffer,
+    size: u64,
+    f: impl FnOnce(&[u8]) -> Result<T, RenderError>,
+) -> Result<T, RenderError> {
+    let slice = buffer.slice(..size);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        // The receiver outlives the poll below; a send error cannot happen.
+        let _ = tx.send(r);
+    });
+    ctx.device
+        .poll(wgpu::PollType::wait_indefinitely())
+        .map_err(|e| RenderError::Readback(e.to_string()))?;
+    rx.recv()
+        .map_err(|e| RenderError::Readback(e.to_string()))?
+        .map_err(|e| RenderError::Readback(e.to_string()))?;
+    let result = {
+        let view = slice
+            .get_mapped_range()
+            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        f(&view)
+    };
+    buffer.unmap();
+    result
+}
+
+fn to_image(w: u32, h: u32, bytes: Vec<u8>) -> Result<RgbaImage, RenderError> {
+    RgbaImage::from_raw(w, h, bytes)
+        .ok_or_else(|| RenderError::Readback(format!("{w}x{h} image has the wrong byte count")))
+}
+
+fn readback_buffer(ctx: &GpuContext, label: &str, layout: &ReadbackLayout) -> wgpu::Buffer {
+    ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: layout.buffer_size(),
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    })
+}
+
+impl Renderer {
+    /// Creates the GPU context on the adapter `preference` picks and uploads `floor`.
+    pub fn new(preference: AdapterPreference, floor: &FloorSpec) -> Result<Self, RenderError> {
+        floor.validate()?;
+        let ctx = GpuContext::new(preference)?;
+        Self::with_context(ctx, floor)
+    }
+
+    /// Builds the renderer on an existing context.
+    pub fn with_context(ctx: GpuContext, floor: &FloorSpec) -> Result<Self, RenderError> {
+        floor.validate()?;
+        let device = ctx.device.clone();
+        scoped(&device, "creating pipelines", move || {
+            Self::build(ctx, floor)
+        })
+    }
+
+    fn build(ctx: GpuContext, floor: &FloorSpec) -> Result<Self, RenderError> {
+        let device = &ctx.device;
+        let uniform_size = std::mem::size_of::<CameraUniform>() as u64;
+        let align = u64::from(device.limits().min_uniform_buffer_offset_alignment).max(1);
+        let uniform_stride = uniform_size.div_ceil(align) * align;
+        let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("camera uniforms"),
+            size: uniform_stride * SLOTS,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let camera_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("camera"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: true,
+                    min_binding_size: wgpu::BufferSize::new(uniform_size),
+                },
+                count: None,
+            }],
+        });
+        let uniform_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("camera"),
+            layout: &camera_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: &uniforms,
+                    offset: 0,
+                    size: wgpu::BufferSize::new(uniform_size),
+                }),
+            }],
+        });
+        let floor_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("floor"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+            ],
+        });
+        let anisotropic = ctx
+            .adapter
+            .get_downlevel_capabilities()
+            .flags
+            .contains(wgpu::DownlevelFlags::ANISOTROPIC_FILTERING);
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("floor"),
+            address_mode_u: wgpu::AddressMode::ClampToEdge,
+            address_mode_v: wgpu::AddressMode::ClampToEdge,
+            address_mode_w: wgpu::AddressMode::ClampToEdge,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            mipmap_filter: wgpu::MipmapFilterMode::Linear,
+            lod_min_clamp: 0.0,
+            lod_max_clamp: 32.0,
+            compare: None,
+            anisotropy_clamp: if anisotropic { 16 } else { 1 },
+            border_color: None,
+        });
+
+        let overview_samples = {
+            let c = ctx.adapter.get_texture_format_features(COLOR_FORMAT);
+            let d = ctx.adapter.get_texture_format_features(DEPTH_FORMAT);
+            let resolve = c
+                .flags
+                .contains(wgpu::TextureFormatFeatureFlags::MULTISAMPLE_RESOLVE);
+            if resolve && c.flags.sample_count_supported(4) && d.flags.sample_count_supported(4) {
+                4
+            } else {
+                1
+            }
+        };
+        let pipes = Self::pipelines(device, &camera_layout, &floor_layout, overview_samples);
+        let floor = Self::upload_floor(&ctx, &floor_layout, &sampler, floor)?;
+        Ok(Self {
+            ctx,
+            floor_layout,
+            sampler,
+            uniforms,
+            uniform_stride,
+            uniform_group,
+            pipes,
+            overview_samples,
+            floor,
+            pixy: None,
+            overview: None,
+            overlay_buf: DynBuffer::new("overlays"),
+            mesh_buf: DynBuffer::new("overview meshes"),
+            background: DEFAULT_BACKGROUND_RGB,
+        })
+    }
+
+    fn pipelines(
+        device: &wgpu::Device,
+        camera_layout: &wgpu::BindGroupLayout,
+        floor_layout: &wgpu::BindGroupLayout,
+        overview_samples: u32,
+    ) -> Pipelines {
+        let module = |label: &str, src: &'static str| {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(label),
+                source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(src)),
+            })
+        };
+        let floor_sm = module("floor.wgsl", shaders::FLOOR);
+        let overlay_sm = module("overlay.wgsl", shaders::OVERLAY);
+        let mesh_sm = module("mesh.wgsl", shaders::MESH);
+        let floor_pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("floor"),
+            bind_group_layouts: &[Some(camera_layout), Some(floor_layout)],
+            immediate_size: 0,
+        });
+        let camera_pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("camera only"),
+            bind_group_layouts: &[Some(camera_layout)],
+            immediate_size: 0,
+        });
+        let overlay_attrs = wgpu::vertex_attr_array![
+            0 => Float32x4, 1 => Float32x4, 2 => Float32x4, 3 => Float32x4
+        ];
+        let mesh_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4];
+        let overlay_vb = [Some(wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<OverlayInstance>() as u64,
+            step_mode: wgpu::VertexStepMode::Instance,
+            attributes: &overlay_attrs,
+        })];
+        let mesh_vb = [Some(wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<MeshVertex>() as u64,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &mesh_attrs,
+        })];
+        let alpha_blend = wgpu::BlendState {
+            color: wgpu::BlendComponent {
+                src_factor: wgpu::BlendFactor::SrcAlpha,
+                dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
+                operation: wgpu::BlendOperation::Add,
+            },
+            alpha: wgpu::BlendComponent {
+                src_factor: wgpu::BlendFactor::One,
+                dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
+                operation: wgpu::BlendOperation::Add,
+            },
+        };
+        let depth = |write: bool, compare: wgpu::CompareFunction| wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(write),
+            depth_compare: Some(compare),
+            stencil: wgpu::StencilState::default(),
+            bias: wgpu::DepthBiasState::default(),
+        };
+        struct P<'a> {
+            label: &'a str,
+            layout: &'a wgpu::PipelineLayout,
+            module: &'a wgpu::ShaderModule,
+            vs: &'a str,
+            fs: &'a str,
+            buffers: &'a [Option<wgpu::VertexBufferLayout<'a>>],
+            topology: wgpu::PrimitiveTopology,
+            blend: Option<wgpu::BlendState>,
+            depth: Option<wgpu::DepthStencilState>,
+            samples: u32,
+        }
+        let make = |p: P<'_>| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(p.label),
+                layout: Some(p.layout),
+                vertex: wgpu::VertexState {
+                    module: p.module,
+                    entry_point: Some(p.vs),
+                    compilation_options: wgpu::PipelineCompilationOptions::default(),
+                    buffers: p.buffers,
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology: p.topology,
+                    cull_mode: None,
+                    ..wgpu::PrimitiveState::default()
+                },
+                depth_stencil: p.depth,
+                multisample: wgpu::MultisampleState {
+                    count: p.samples,
+                    ..wgpu::MultisampleState::default()
+                },
+                fragment: Some(wgpu::FragmentState {
+                    module: p.module,
+                    entry_point: Some(p.fs),
+                    compilation_options: wgpu::PipelineCompilationOptions::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: COLOR_FORMAT,
+                        blend: p.blend,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        Pipelines {
+            pixy_floor: make(P {
+                label: "pixy floor",
+                layout: &floor_pl,
+                module: &floor_sm,
+                vs: "vs_floor",
+                fs: "fs_floor",
+                buffers: &[],
+                topology: wgpu::PrimitiveTopology::TriangleStrip,
+                blend: None,
+                depth: None,
+                samples: 1,
+            }),
+            pixy_overlay: make(P {
+                label: "pixy overlays",
+                layout: &camera_pl,
+                module: &overlay_sm,
+                vs: "vs_overlay",
+                fs: "fs_overlay",
+                buffers: &overlay_vb,
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                blend: Some(alpha_blend),
+                depth: None,
+                samples: 1,
+            }),
+            overview_floor: make(P {
+                label: "overview floor",
+                layout: &floor_pl,
+                module: &floor_sm,
+                vs: "vs_floor",
+                fs: "fs_floor",
+                buffers: &[],
+                topology: wgpu::PrimitiveTopology::TriangleStrip,
+                blend: None,
+                depth: Some(depth(true, wgpu::CompareFunction::LessEqual)),
+                samples: overview_samples,
+            }),
+            overview_body: make(P {
+                label: "overview body",
+                layout: &camera_pl,
+                module: &mesh_sm,
+                vs: "vs_mesh",
+                fs: "fs_lit",
+                buffers: &mesh_vb,
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                blend: None,
+                depth: Some(depth(true, wgpu::CompareFunction::Less)),
+                samples: overview_samples,
+            }),
+            overview_lines: make(P {
+                label: "overview footprints",
+                layout: &camera_pl,
+                module: &mesh_sm,
+                vs: "vs_mesh",
+                fs: "fs_unlit",
+                buffers: &mesh_vb,
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                blend: None,
+                depth: Some(depth(false, wgpu::CompareFunction::Always)),
+                samples: overview_samples,
+            }),
+        }
+    }
+
+    fn upload_floor(
+        ctx: &GpuContext,
+        layout: &wgpu::BindGroupLayout,
+        sampler: &wgpu::Sampler,
+        spec: &FloorSpec,
+    ) -> Result<FloorGpu, RenderError> {
+        let levels = build_mips(&spec.image.rgba);
+        let max = ctx.device.limits().max_texture_dimension_2d;
+        let first_level = levels
+            .iter()
+            .position(|l| l.width() <= max && l.height() <= max)
+            .unwrap_or(levels.len() - 1);
+        let base = &levels[first_level];
+        let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("floor"),
+            size: wgpu::Extent3d {
+                width: base.width(),
+                height: base.height(),
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: (levels.len() - first_level) as u32,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: FLOOR_FORMAT,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        for (k, level) in levels.iter().enumerate().skip(first_level) {
+            Self::write_floor_rect(
+                ctx,
+                &texture,
+                (k - first_level) as u32,
+                level,
+                TexelRect {
+                    x0: 0,
+                    y0: 0,
+                    x1: level.width(),
+                    y1: level.height(),
+                },
+            );
+        }
+        let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("floor"),
+            layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::TextureView(&view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::Sampler(sampler),
+                },
+            ],
+        });
+        Ok(FloorGpu {
+            size: spec.size,
+            levels,
+            first_level,
+            texture,
+            bind_group,
+        })
+    }
+
+    fn write_floor_rect(
+        ctx: &GpuContext,
+        texture: &wgpu::Texture,
+        mip_level: u32,
+        level: &RgbaImage,
+        r: TexelRect,
+    ) {
+        if r.is_empty() {
+            return;
+        }
+        let full = r.x0 == 0 && r.x1 == level.width();
+        let owned;
+        let data: &[u8] = if full {
+            let row = level.width() as usize * 4;
+            &level.as_raw()[r.y0 as usize * row..r.y1 as usize * row]
+        } else {
+            let mut v = Vec::with_capacity(r.width() as usize * r.height() as usize * 4);
+            let row = level.width() as usize * 4;
+            for y in r.y0..r.y1 {
+                let start = y as usize * row;
+                v.extend_from_slice(
+                    &level.as_raw()[start + r.x0 as usize * 4..start + r.x1 as usize * 4],
+                );
+            }
+            owned = v;
+            &owned
+        };
+        ctx.queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture,
+                mip_level,
+                origin: wgpu::Origin3d {
+                    x: r.x0,
+                    y: r.y0,
+                    z: 0,
+                },
+                aspect: wgpu::TextureAspect::All,
+            },
+            data,
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(r.width() * 4),
+                rows_per_image: Some(r.height()),
+            },
+            wgpu::Extent3d {
+                width: r.width(),
+                height: r.height(),
+                depth_or_array_layers: 1,
+            },
+        );
+    }
+
+    /// The adapter in use, for log headers and summaries.
+    pub fn adapter_info(&self) -> &AdapterInfo {
+        self.ctx.info()
+    }
+
+    /// The GPU context.
+    pub fn context(&self) -> &GpuContext {
+        &self.ctx
+    }
+
+    /// Floor extent, m.
+    pub fn floor_size(&self) -> [f64; 2] {
+        self.floor.size
+    }
+
+    /// Texel size of the floor texture actually on the GPU, m (larger than the image's when
+    /// the image exceeds the device's texture size limit and coarser mip levels are used).
+    pub fn floor_texel_size(&self) -> f64 {
+        let used = self.floor.levels[self.floor.first_level].width();
+        self.floor.size[0] / f64::from(used)
+    }
+
+    /// Sets the colour shown beyond the floor's edge (8-bit RGB).
+    pub fn set_background(&mut self, rgb: [u8; 3]) {
+        self.background = rgb;
+    }
+
+    /// Replaces the floor (picture, size, mips) and uploads it.
+    pub fn set_floor(&mut self, floor: &FloorSpec) -> Result<(), RenderError> {
+        floor.validate()?;
+        let device = self.ctx.device.clone();
+        let gpu = scoped(&device, "uploading the floor", || {
+            Self::upload_floor(&self.ctx, &self.floor_layout, &self.sampler, floor)
+        })?;
+        self.floor = gpu;
+        Ok(())
+    }
+
+    /// Re-uploads the texels of `rect` from `image` (same size as the current floor), e.g.
+    /// after a fault was painted into it, recomputing the mip levels that depend on them.
+    pub fn update_floor_region(
+        &mut self,
+        image: &FloorImage,
+        rect: TexelRect,
+    ) -> Result<(), RenderError> {
+        let cur = self.floor.levels[0].dimensions();
+        if image.rgba.dimensions() != cur {
+            return Err(RenderError::InvalidFloor(format!(
+                "updated floor image is {:?} texels, the floor is {:?}; use set_floor to resize",
+                image.rgba.dimensions(),
+                cur
+            )));
+        }
+        let rects = update_mips(&mut self.floor.levels, &image.rgba, rect);
+        let device = self.ctx.device.clone();
+        scoped(&device, "updating the floor", || {
+            for (k, r) in rects.iter().enumerate().skip(self.floor.first_level) {
+                Self::write_floor_rect(
+                    &self.ctx,
+                    &self.floor.texture,
+                    (k - self.floor.first_level) as u32,
+                    &self.floor.levels[k],
+                    *r,
+                );
+            }
+            Ok(())
+        })
+    }
+
+    fn clear_color(&self) -> wgpu::Color {
+        let c = self.background.map(|v| f64::from(v) / 255.0);
+        wgpu::Color {
+            r: c[0],
+            g: c[1],
+            b: c[2],
+            a: 1.0,
+        }
+    }
+
+    fn write_uniform(&self, slot: u64, u: &CameraUniform) {
+        self.ctx.queue.write_buffer(
+            &self.uniforms,
+            slot * self.uniform_stride,
+            bytemuck::bytes_of(u),
+        );
+    }
+
+    fn ensure_pixy_target(&mut self, sizes: [[u32; 2]; 3]) -> Result<(), RenderError> {
+        if self.pixy.as_ref().is_some_and(|t| t.sizes == sizes) {
+            return Ok(());
+        }
+        let width = sizes.iter().map(|s| s[0]).max().unwrap_or(1);
+        let height: u32 = sizes.iter().map(|s| s[1]).sum();
+        let max = self.ctx.device.limits().max_texture_dimension_2d;
+        if width > max || height > max {
+            return Err(RenderError::InvalidInput(format!(
+                "three camera images stacked need {width} x {height} px; this adapter allows {max}"
+            )));
+        }
+        let texture = self.ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("pixy views"),
+            size: wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: COLOR_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+        let layout = ReadbackLayout::new(width, height, 4)?;
+        let buffer = readback_buffer(&self.ctx, "pixy readback", &layout);
+        let offsets = [0, sizes[0][1], sizes[0][1] + sizes[1][1]];
+        self.pixy = Some(PixyTarget {
+            sizes,
+            offsets,
+            view,
+            texture,
+            layout,
+            buffer,
+        });
+        Ok(())
+    }
+
+    /// Renders the three Pixy2 views in one command submission with one readback: the three
+    /// images share one texture, stacked top to bottom in three viewports. Overlays of each
+    /// camera are blended in the same pass.
+    pub fn render_pixy(&mut self, cams: &[PixyCamera; 3]) -> Result<[RgbaImage; 3], RenderError> {
+        for (i, c) in cams.iter().enumerate() {
+            c.validate().map_err(|e| match e {
+                RenderError::InvalidInput(m) => {
+                    RenderError::InvalidInput(format!("camera {}: {m}", i + 1))
+                }
+                other => other,
+            })?;
+        }
+        let sizes = [cams[0].resolution, cams[1].resolution, cams[2].resolution];
+        self.ensure_pixy_target(sizes)?;
+        let device = self.ctx.device.clone();
+        scoped(&device, "rendering the Pixy2 views", || {
+            self.draw_pixy(cams)
+        })
+    }
+
+    fn draw_pixy(&mut self, cams: &[PixyCamera; 3]) -> Result<[RgbaImage; 3], RenderError> {
+        let floor_size = self.floor.size;
+        for (i, c) in cams.iter().enumerate() {
+            let u = CameraUniform::new(&c.view_proj(), c.resolution, floor_size);
+            self.write_uniform(i as u64, &u);
+        }
+        let mut instances: Vec<OverlayInstance> = Vec::new();
+        let mut ranges: [Range<u32>; 3] = [0..0, 0..0, 0..0];
+        for (i, c) in cams.iter().enumerate() {
+            let start = instances.len() as u32;
+            instances.extend(c.overlays.iter().map(OverlayInstance::new));
+            ranges[i] = start..instances.len() as u32;
+        }
+        let clear = self.clear_color();
+        let overlay_buffer = self
+            .overlay_buf
+            .upload(&self.ctx, bytemuck::cast_slice(&instances))
+            .cloned();
+        let target = self
+            .pixy
+            .as_ref()
+            .ok_or_else(|| RenderError::Readback("no Pixy2 target".to_string()))?;
+        let mut encoder = self
+            .ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("pixy views"),
+            });
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("pixy views"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &target.view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(clear),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            for (i, c) in cams.iter().enumerate() {
+                let [w, h] = c.resolution;
+                let y = target.offsets[i];
+                pass.set_viewport(0.0, y as f32, w as f32, h as f32, 0.0, 1.0);
+                pass.set_scissor_rect(0, y, w, h);
+                let offset = (i as u64 * self.uniform_stride) as u32;
+                pass.set_pipeline(&self.pipes.pixy_floor);
+                pass.set_bind_group(0, &self.uniform_group, &[offset]);
+                pass.set_bind_group(1, &self.floor.bind_group, &[]);
+                pass.draw(0..4, 0..1);
+                if let (false, Some(buf)) = (ranges[i].is_empty(), overlay_buffer.as_ref()) {
+                    pass.set_pipeline(&self.pipes.pixy_overlay);
+                    pass.set_bind_group(0, &self.uniform_group, &[offset]);
+                    pass.set_vertex_buffer(0, buf.slice(..));
+                    pass.draw(0..6, ranges[i].clone());
+                }
+            }
+        }
+        let layout = target.layout;
+        encoder.copy_texture_to_buffer(
+            target.texture.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &target.buffer,
+                layout: layout.buffer_layout(),
+            },
+            wgpu::Extent3d {
+                width: layout.width,
+                height: layout.height,
+                depth_or_array_layers: 1,
+            },
+        );
+        self.ctx.queue.submit(Some(encoder.finish()));
+        let offsets = target.offsets;
+        with_mapped(&self.ctx, &target.buffer, layout.buffer_size(), |bytes| {
+            let one = |i: usize| {
+                let [w, h] = sizes_of(cams)[i];
+                let px = layout.unpad_region(bytes, 0..w, offsets[i]..offsets[i] + h)?;
+                to_image(w, h, px)
+            };
+            Ok([one(0)?, one(1)?, one(2)?])
+        })
+    }
+
+    fn ensure_overview_target(&mut self, resolution: [u32; 2]) -> Result<(), RenderError> {
+        if self
+            .overview
+            .as_ref()
+            .is_some_and(|t| t.resolution == resolution)
+        {
+            return Ok(());
+        }
+        let [w, h] = resolution;
+        let max = self.ctx.device.limits().max_texture_dimension_2d;
+        if w > max || h > max {
+            return Err(RenderError::InvalidInput(format!(
+                "overview of {w} x {h} px exceeds this adapter's limit of {max}"
+            )));
+        }
+        let size = wgpu::Extent3d {
+            width: w,
+            height: h,
+            depth_or_array_layers: 1,
+        };
+        let tex = |label: &str, format, samples, usage| {
+            self.ctx.device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size,
+                mip_level_count: 1,
+                sample_count: samples,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let samples = self.overview_samples;
+        let resolve = tex(
+            "overview",
+            COLOR_FORMAT,
+            1,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        );
+        let msaa_view = (samples > 1).then(|| {
+            tex(
+                "overview msaa",
+                COLOR_FORMAT,
+                samples,
+                wgpu::TextureUsages::RENDER_ATTACHMENT,
+            )
+            .create_view(&wgpu::TextureViewDescriptor::default())
+        });
+        let depth_view = tex(
+            "overview depth",
+            DEPTH_FORMAT,
+            samples,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        )
+        .create_view(&wgpu::TextureViewDescriptor::default());
+        let resolve_view = resolve.create_view(&wgpu::TextureViewDescriptor::default());
+        let layout = ReadbackLayout::new(w, h, 4)?;
+        let buffer = readback_buffer(&self.ctx, "overview readback", &layout);
+        self.overview = Some(OverviewTarget {
+            resolution,
+            msaa_view,
+            resolve,
+            resolve_view,
+            depth_view,
+            layout,
+            buffer,
+        });
+        Ok(())
+    }
+
+    /// Renders the overview: floor, line, robot body (chassis, wheels, heading marker) and the
+    /// camera footprints as outlines drawn on top.
+    pub fn render_overview(
+        &mut self,
+        cam: &OverviewCamera,
+        robot: &RobotDraw,
+    ) -> Result<RgbaImage, RenderError> {
+        cam.validate()?;
+        robot.validate()?;
+        self.ensure_overview_target(cam.resolution)?;
+        let device = self.ctx.device.clone();
+        scoped(&device, "rendering the overview", || {
+            self.draw_overview(cam, robot)
+        })
+    }
+
+    fn draw_overview(
+        &mut self,
+        cam: &OverviewCamera,
+        robot: &RobotDraw,
+    ) -> Result<RgbaImage, RenderError> {
+        let (vp, mpp) = cam.view_proj(self.floor.size, robot.pose);
+        let u = CameraUniform::new(&vp, cam.resolution, self.floor.size);
+        self.write_uniform(OVERVIEW_SLOT, &u);
+        let body = body_mesh(robot);
+        let lines = footprint_mesh(robot, cam.outline_px * mpp);
+        let mut verts = body.clone();
+        verts.extend_from_slice(&lines);
+        let body_n = body.len() as u32;
+        let total = verts.len() as u32;
+        let mesh_buffer = self
+            .mesh_buf
+            .upload(&self.ctx, bytemuck::cast_slice(&verts))
+            .cloned();
+        let clear = self.clear_color();
+        let target = self
+            .overview
+            .as_ref()
+            .ok_or_else(|| RenderError::Readback("no overview target".to_string()))?;
+        let mut encoder = self
+            .ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("overview"),
+            });
+        {
+            let (view, resolve_target) = match &target.msaa_view {
+                Some(msaa) => (msaa, Some(&target.resolve_view)),
+                None => (&target.resolve_view, None),
+            };
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("overview"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view,
+                    depth_slice: None,
+                    resolve_target,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(clear),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &target.depth_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Discard,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            let offset = (OVERVIEW_SLOT * self.uniform_stride) as u32;
+            pass.set_pipeline(&self.pipes.overview_floor);
+            pass.set_bind_group(0, &self.uniform_group, &[offset]);
+            pass.set_bind_group(1, &self.floor.bind_group, &[]);
+            pass.draw(0..4, 0..1);
+            if let Some(buf) = mesh_buffer.as_ref() {
+                pass.set_vertex_buffer(0, buf.slice(..));
+                if body_n > 0 {
+                    pass.set_pipeline(&self.pipes.overview_body);
+                    pass.set_bind_group(0, &self.uniform_group, &[offset]);
+                    pass.draw(0..body_n, 0..1);
+                }
+                if total > body_n {
+                    pass.set_pipeline(&self.pipes.overview_lines);
+                    pass.set_bind_group(0, &self.uniform_group, &[offset]);
+                    pass.draw(body_n..total, 0..1);
+                }
+            }
+        }
+        let layout = target.layout;
+        encoder.copy_texture_to_buffer(
+            target.resolve.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &target.buffer,
+                layout: layout.buffer_layout(),
+            },
+            wgpu::Extent3d {
+                width: layout.width,
+                height: layout.height,
+                depth_or_array_layers: 1,
+            },
+        );
+        self.ctx.queue.submit(Some(encoder.finish()));
+        with_mapped(&self.ctx, &target.buffer, layout.buffer_size(), |bytes| {
+            to_image(layout.width, layout.height, layout.unpad(bytes)?)
+        })
+    }
+}
+
+fn sizes_of(cams: &[PixyCamera; 3]) -> [[u32; 2]; 3] {
+    [cams[0].resolution, cams[1].resolution, cams[2].resolution]
+}
+
+// The renderer can move to another thread (e.g. a render worker).
+const _: fn() = || {
+    fn is_send<T: Send>() {}
+    is_send::<Renderer>();
+};
