@@ -89,6 +89,17 @@ impl Outcome {
 
     /// One line for logs and test failures.
     pub fn summary(&self) -> String {
+        if self.status == Status::Missing {
+            let mut s = format!(
+                "{}: Missing: golden {} does not exist (regenerate with {UPDATE_ENV}=1)",
+                self.name,
+                self.golden.display()
+            );
+            if let Some(p) = &self.actual_path {
+                s.push_str(&format!("; actual: {}", p.display()));
+            }
+            return s;
+        }
         let mut s = format!(
             "{}: {:?}: max diff {}/255, {} of {} pixels ({:.4} %) beyond threshold",
             self.name,
@@ -98,12 +109,6 @@ impl Outcome {
             self.total_pixels,
             100.0 * self.fraction
         );
-        if self.status == Status::Missing {
-            s.push_str(&format!(
-                "; golden {} is missing (regenerate with {UPDATE_ENV}=1)",
-                self.golden.display()
-            ));
-        }
         if let (Some(g), Status::Fail) = (self.golden_size, &self.status) {
             if g != self.actual_size {
                 s.push_str(&format!("; size {:?} vs golden {:?}", self.actual_size, g));
