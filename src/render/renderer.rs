@@ -8,7 +8,7 @@ use bytemuck::{Pod, Zeroable};
 use image::RgbaImage;
 use nalgebra::Matrix4;
 
-use super::camera::{Overlay, OverlayShape, OverviewCamera, PixyCamera};
+use super::camera::{Overlay, OverlayShape, OverviewCamera, OverviewMode, PixyCamera};
 use super::context::{AdapterInfo, AdapterPreference, GpuContext};
 use super::floor::{build_mips, update_mips, FloorImage, FloorSpec, TexelRect};
 use super::readback::ReadbackLayout;
@@ -101,7 +101,18 @@ struct FloorGpu {
     /// First CPU level uploaded (levels above the device's texture size limit are skipped).
     first_level: usize,
     texture: wgpu::Texture,
+    /// Texture with the trilinear sampler (views looking straight down).
     bind_group: wgpu::BindGroup,
+    /// Texture with the anisotropic sampler (oblique overview cameras).
+    bind_group_aniso: wgpu::BindGroup,
+}
+
+/// Trilinear for views looking straight down (their pixel footprint on the floor is nearly
+/// square, 1.64 x 1.58 mm for a Pixy2 at 0.45 m, where anisotropic filtering changes nothing
+/// but costs about four times the time on software adapters); anisotropic for oblique views.
+struct Samplers {
+    trilinear: wgpu::Sampler,
+    anisotropic: wgpu::Sampler,
 }
 
 struct PixyTarget {
@@ -173,7 +184,7 @@ impl DynBuffer {
 pub struct Renderer {
     ctx: GpuContext,
     floor_layout: wgpu::BindGroupLayout,
-    sampler: wgpu::Sampler,
+    samplers: Samplers,
     uniforms: wgpu::Buffer,
     uniform_stride: u64,
     uniform_group: wgpu::BindGroup,
@@ -340,20 +351,26 @@ impl Renderer {
             .get_downlevel_capabilities()
             .flags
             .contains(wgpu::DownlevelFlags::ANISOTROPIC_FILTERING);
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("floor"),
-            address_mode_u: wgpu::AddressMode::ClampToEdge,
-            address_mode_v: wgpu::AddressMode::ClampToEdge,
-            address_mode_w: wgpu::AddressMode::ClampToEdge,
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            mipmap_filter: wgpu::MipmapFilterMode::Linear,
-            lod_min_clamp: 0.0,
-            lod_max_clamp: 32.0,
-            compare: None,
-            anisotropy_clamp: if anisotropic { 16 } else { 1 },
-            border_color: None,
-        });
+        let sampler = |label: &str, anisotropy_clamp: u16| {
+            device.create_sampler(&wgpu::SamplerDescriptor {
+                label: Some(label),
+                address_mode_u: wgpu::AddressMode::ClampToEdge,
+                address_mode_v: wgpu::AddressMode::ClampToEdge,
+                address_mode_w: wgpu::AddressMode::ClampToEdge,
+                mag_filter: wgpu::FilterMode::Linear,
+                min_filter: wgpu::FilterMode::Linear,
+                mipmap_filter: wgpu::MipmapFilterMode::Linear,
+                lod_min_clamp: 0.0,
+                lod_max_clamp: 32.0,
+                compare: None,
+                anisotropy_clamp,
+                border_color: None,
+            })
+        };
+        let samplers = Samplers {
+            trilinear: sampler("floor trilinear", 1),
+            anisotropic: sampler("floor anisotropic", if anisotropic { 16 } else { 1 }),
+        };
 
         let overview_samples = {
             let c = ctx.adapter.get_texture_format_features(COLOR_FORMAT);
@@ -368,11 +385,11 @@ impl Renderer {
             }
         };
         let pipes = Self::pipelines(device, &camera_layout, &floor_layout, overview_samples);
-        let floor = Self::upload_floor(&ctx, &floor_layout, &sampler, floor)?;
+        let floor = Self::upload_floor(&ctx, &floor_layout, &samplers, floor)?;
         Ok(Self {
             ctx,
             floor_layout,
-            sampler,
+            samplers,
             uniforms,
             uniform_stride,
             uniform_group,
@@ -558,7 +575,7 @@ impl Renderer {
     fn upload_floor(
         ctx: &GpuContext,
         layout: &wgpu::BindGroupLayout,
-        sampler: &wgpu::Sampler,
+        samplers: &Samplers,
         spec: &FloorSpec,
     ) -> Result<FloorGpu, RenderError> {
         let levels = build_mips(&spec.image.rgba);
@@ -597,26 +614,31 @@ impl Renderer {
             );
         }
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("floor"),
-            layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: wgpu::BindingResource::TextureView(&view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::Sampler(sampler),
-                },
-            ],
-        });
+        let group = |sampler: &wgpu::Sampler| {
+            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("floor"),
+                layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: wgpu::BindingResource::TextureView(&view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::Sampler(sampler),
+                    },
+                ],
+            })
+        };
+        let bind_group = group(&samplers.trilinear);
+        let bind_group_aniso = group(&samplers.anisotropic);
         Ok(FloorGpu {
             size: spec.size,
             levels,
             first_level,
             texture,
             bind_group,
+            bind_group_aniso,
         })
     }
 
@@ -704,7 +726,7 @@ impl Renderer {
         floor.validate()?;
         let device = self.ctx.device.clone();
         let gpu = scoped(&device, "uploading the floor", || {
-            Self::upload_floor(&self.ctx, &self.floor_layout, &self.sampler, floor)
+            Self::upload_floor(&self.ctx, &self.floor_layout, &self.samplers, floor)
         })?;
         self.floor = gpu;
         Ok(())
@@ -1052,9 +1074,13 @@ impl Renderer {
                 multiview_mask: None,
             });
             let offset = (OVERVIEW_SLOT * self.uniform_stride) as u32;
+            let floor_group = match cam.mode {
+                OverviewMode::TopDown { .. } => &self.floor.bind_group,
+                _ => &self.floor.bind_group_aniso,
+            };
             pass.set_pipeline(&self.pipes.overview_floor);
             pass.set_bind_group(0, &self.uniform_group, &[offset]);
-            pass.set_bind_group(1, &self.floor.bind_group, &[]);
+            pass.set_bind_group(1, floor_group, &[]);
             pass.draw(0..4, 0..1);
             if let Some(buf) = mesh_buffer.as_ref() {
                 pass.set_vertex_buffer(0, buf.slice(..));
