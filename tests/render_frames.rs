@@ -58,7 +58,10 @@ fn frames_are_byte_identical_across_renders() {
     assert!(a_pixy == a2_pixy, "Pixy2 views differ between two renders");
     assert!(a_ov == a2_ov, "overview differs between two renders");
     assert!(f1 == f2, "follow overview differs between two renders");
-    assert!(a_pixy[1] != b[1], "different poses must give different views");
+    assert!(
+        a_pixy[1] != b[1],
+        "different poses must give different views"
+    );
 }
 
 #[test]

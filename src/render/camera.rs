@@ -647,8 +647,10 @@ mod tests {
         cam.overlays
             .push(Overlay::blob([1.0, 1.0], f64::INFINITY, [0; 3]));
         assert!(cam.validate().is_err());
-        let mut ov = OverviewCamera::default();
-        ov.resolution = [0, 10];
+        let ov = OverviewCamera {
+            resolution: [0, 10],
+            ..OverviewCamera::default()
+        };
         assert!(ov.validate().is_err());
     }
 }
