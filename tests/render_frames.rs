@@ -270,7 +270,7 @@ fn user_png_floor_is_north_up() {
     img.save(&path).unwrap();
     let spec = FloorSpec::from_png(&path, 0.01).unwrap();
     assert_eq!(spec.size, [2.0, 1.0]);
-    let pref = AdapterPreference::from_env().unwrap();
+    let pref = test_preference();
     let mut r = Renderer::new(pref, &spec).unwrap();
     // Heading east at the middle: image top = east, image left = north.
     let cam = PixyCamera::new([1.0, 0.5, 0.45], 0.0);
@@ -317,7 +317,7 @@ fn painted_floor_region_update_matches_a_full_upload() {
     )
     .unwrap();
     assert_eq!(spec.image.dimensions(), [1000, 1000]);
-    let pref = AdapterPreference::from_env().unwrap();
+    let pref = test_preference();
     let mut r = Renderer::new(pref, &spec).unwrap();
     let c = cams(on_circle_pose());
     let before = r.render_pixy(&c).unwrap();

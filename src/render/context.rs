@@ -171,9 +171,10 @@ fn hardware_rank(info: &wgpu::AdapterInfo) -> u8 {
     }
 }
 
-/// Mesa's Vulkan loader path warns when `XDG_RUNTIME_DIR` is unset. Point it at a private
-/// (0700) temporary folder once per process, before the first instance is created, so that
-/// headless runs print nothing. An existing value is left alone.
+/// Mesa's Vulkan driver prints "XDG_RUNTIME_DIR is invalid or not set" on headless machines
+/// (its window-system code probes for a Wayland display). Point the variable at a private
+/// (0700) folder of this user under the temporary directory, once per process, before the
+/// first instance is created. An existing value is left alone.
 fn quiet_xdg_runtime_dir() {
     static DONE: OnceLock<()> = OnceLock::new();
     DONE.get_or_init(|| {
@@ -181,25 +182,28 @@ fn quiet_xdg_runtime_dir() {
             return;
         }
         #[cfg(unix)]
-        {
-            use std::os::unix::fs::DirBuilderExt;
-            let dir = std::env::temp_dir().join(format!("pixytrack-xdg-{}", std::process::id()));
-            let made = std::fs::DirBuilder::new()
-                .mode(0o700)
-                .create(&dir)
-                .or_else(|e| {
-                    if e.kind() == std::io::ErrorKind::AlreadyExists {
-                        Ok(())
-                    } else {
-                        Err(e)
-                    }
-                });
-            if made.is_ok() {
-                // Set once, before any GPU driver thread exists in this process.
-                std::env::set_var("XDG_RUNTIME_DIR", &dir);
-            }
+        if let Some(dir) = private_runtime_dir() {
+            // Set once, before this module starts any GPU driver thread.
+            std::env::set_var("XDG_RUNTIME_DIR", dir);
         }
     });
+}
+
+/// `TMP/pixytrack-runtime-UID`, created 0700 if missing; used only if it is a real folder
+/// owned by this user with mode 0700. One folder per user, reused by every process.
+#[cfg(unix)]
+fn private_runtime_dir() -> Option<std::path::PathBuf> {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt};
+    // The owner of /proc/self is this process's user (Linux); elsewhere give up quietly.
+    let uid = std::fs::metadata("/proc/self").ok()?.uid();
+    let dir = std::env::temp_dir().join(format!("pixytrack-runtime-{uid}"));
+    match std::fs::DirBuilder::new().mode(0o700).create(&dir) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(_) => return None,
+    }
+    let meta = std::fs::symlink_metadata(&dir).ok()?;
+    (meta.is_dir() && meta.uid() == uid && meta.mode() & 0o777 == 0o700).then_some(dir)
 }
 
 fn new_instance(backends: wgpu::Backends) -> wgpu::Instance {

@@ -31,8 +31,9 @@ pub struct Tolerance {
 impl Default for Tolerance {
     /// 4/255 per channel on at most 0.2 % of the pixels. Lavapipe is byte-exact run to run and
     /// Vulkan vs GL on llvmpipe differ by at most 1/255 on < 0.1 % of pixels, so this passes
-    /// across software adapters; shifting a Pixy2 view by one pixel changes about 1 % of its
-    /// pixels by tens of levels, so it fails.
+    /// across software adapters (measured: at most 2/255 except single edge pixels); moving
+    /// the robot by one Pixy2 pixel (1.6 mm) changes about 2 % of a view's pixels by up to
+    /// 130/255, ten times the allowed fraction, so it fails.
     fn default() -> Self {
         Self {
             channel_threshold: 4,

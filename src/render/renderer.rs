@@ -834,12 +834,17 @@ impl Renderer {
                 other => other,
             })?;
         }
-        let sizes = [cams[0].resolution, cams[1].resolution, cams[2].resolution];
-        self.ensure_pixy_target(sizes)?;
+        let sizes = sizes_of(cams);
         let device = self.ctx.device.clone();
-        scoped(&device, "rendering the Pixy2 views", || {
+        let result = scoped(&device, "rendering the Pixy2 views", || {
+            self.ensure_pixy_target(sizes)?;
             self.draw_pixy(cams)
-        })
+        });
+        if matches!(result, Err(RenderError::Gpu(_) | RenderError::Readback(_))) {
+            // Make the target afresh next time rather than reuse a possibly broken one.
+            self.pixy = None;
+        }
+        result
     }
 
     fn draw_pixy(&mut self, cams: &[PixyCamera; 3]) -> Result<[RgbaImage; 3], RenderError> {
@@ -1009,11 +1014,15 @@ impl Renderer {
     ) -> Result<RgbaImage, RenderError> {
         cam.validate()?;
         robot.validate()?;
-        self.ensure_overview_target(cam.resolution)?;
         let device = self.ctx.device.clone();
-        scoped(&device, "rendering the overview", || {
+        let result = scoped(&device, "rendering the overview", || {
+            self.ensure_overview_target(cam.resolution)?;
             self.draw_overview(cam, robot)
-        })
+        });
+        if matches!(result, Err(RenderError::Gpu(_) | RenderError::Readback(_))) {
+            self.overview = None;
+        }
+        result
     }
 
     fn draw_overview(

@@ -14,14 +14,29 @@ pub const LINE_WIDTH: f64 = 0.02;
 pub const SPACING: f64 = 0.25;
 pub const HEIGHT: f64 = 0.45;
 
+/// The adapter the tests use: PIXYTRACK_ADAPTER if set, else lavapipe (the goldens were made
+/// on it and CI has no GPU), else whatever `auto` finds.
+pub fn test_preference() -> AdapterPreference {
+    match std::env::var(pixytrack::render::ADAPTER_ENV) {
+        Ok(v) if !v.trim().is_empty() => v.parse().expect("PIXYTRACK_ADAPTER is valid"),
+        _ => {
+            if pixytrack::render::GpuContext::new(AdapterPreference::Lavapipe).is_ok() {
+                AdapterPreference::Lavapipe
+            } else {
+                eprintln!("lavapipe not found; render tests use adapter auto");
+                AdapterPreference::Auto
+            }
+        }
+    }
+}
+
 static RENDERER: LazyLock<Mutex<Renderer>> = LazyLock::new(|| {
-    let pref = AdapterPreference::from_env().expect("PIXYTRACK_ADAPTER is valid");
-    let r = Renderer::new(pref, &FloorSpec::paper()).unwrap_or_else(|e| panic!("{e}"));
+    let r = Renderer::new(test_preference(), &FloorSpec::paper()).unwrap_or_else(|e| panic!("{e}"));
     eprintln!("render tests on {}", r.adapter_info());
     Mutex::new(r)
 });
 
-/// The shared renderer with the paper floor (adapter from PIXYTRACK_ADAPTER, default auto).
+/// The shared renderer with the paper floor, on [`test_preference`].
 pub fn renderer() -> MutexGuard<'static, Renderer> {
     RENDERER.lock().unwrap_or_else(|p| p.into_inner())
 }
