@@ -400,3 +400,30 @@ fn no_adapter_is_one_clear_line() {
     }
     assert!(line.contains("lavapipe"), "{line}");
 }
+
+#[test]
+fn floor_larger_than_the_texture_limit_uses_a_coarser_level() {
+    let spec = FloorSpec::circle(
+        [4.0, 4.0],
+        CENTER,
+        RADIUS,
+        LINE_WIDTH,
+        PAPER_FLOOR_RGB,
+        PAPER_LINE_RGB,
+        0.004,
+    )
+    .unwrap();
+    let mut r = Renderer::new(test_preference(), &spec).unwrap();
+    assert!((r.floor_texel_size() - 0.004).abs() < 1e-12);
+    // 1000 texels do not fit in 512: level 1 (500 x 500, 8 mm texels) is used.
+    r.set_floor_texture_limit(512).unwrap();
+    assert!((r.floor_texel_size() - 0.008).abs() < 1e-12);
+    let views = r.render_pixy(&cams(on_circle_pose())).unwrap();
+    // Still a dark band through the middle of camera 2, centred within 1 px.
+    let row: Vec<u32> = (0..316)
+        .filter(|&x| views[1].get_pixel(x, 104).0[0] < 120)
+        .collect();
+    assert!(!row.is_empty());
+    let centre = row.iter().map(|&x| f64::from(x) + 0.5).sum::<f64>() / row.len() as f64;
+    assert!((centre - 158.0).abs() <= 1.0, "band centred at {centre}");
+}

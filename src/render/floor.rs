@@ -116,8 +116,9 @@ fn check_finite(what: &str, v: &[f64]) -> Result<(), RenderError> {
     }
 }
 
-/// Largest texel count per side we build on the CPU (the GPU may take fewer, see the renderer).
-const MAX_TEXELS_PER_SIDE: f64 = 65536.0;
+/// Largest floor image built on the CPU, texels (16384 x 16384, 1 GiB of RGBA8; the GPU may
+/// take a coarser mip level if its texture size limit is lower, see the renderer).
+const MAX_TEXELS: f64 = 16384.0 * 16384.0;
 
 impl FloorImage {
     /// A uniform floor of `size` (m, x by y) in texels of `metres_per_texel` (m); the image is
@@ -132,10 +133,10 @@ impl FloorImage {
         check_positive("metres per texel", metres_per_texel)?;
         let cols = (size[0] / metres_per_texel - 1e-9).ceil().max(1.0);
         let rows = (size[1] / metres_per_texel - 1e-9).ceil().max(1.0);
-        if cols > MAX_TEXELS_PER_SIDE || rows > MAX_TEXELS_PER_SIDE {
+        if cols * rows > MAX_TEXELS || cols > f64::from(u32::MAX) || rows > f64::from(u32::MAX) {
             return Err(RenderError::InvalidFloor(format!(
                 "a {} m x {} m floor at {metres_per_texel} m per texel needs {cols} x {rows} \
-                 texels; at most {MAX_TEXELS_PER_SIDE} per side",
+                 texels, more than {MAX_TEXELS}; use larger texels",
                 size[0], size[1]
             )));
         }

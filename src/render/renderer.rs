@@ -108,8 +108,8 @@ struct FloorGpu {
 }
 
 /// Trilinear for views looking straight down (their pixel footprint on the floor is nearly
-/// square, 1.64 x 1.58 mm for a Pixy2 at 0.45 m, where anisotropic filtering changes nothing
-/// but costs about four times the time on software adapters); anisotropic for oblique views.
+/// square, 1.64 x 1.58 mm for a Pixy2 at 0.45 m, so anisotropic filtering gains nothing, yet
+/// it made the three views four times slower on lavapipe); anisotropic for oblique views.
 struct Samplers {
     trilinear: wgpu::Sampler,
     anisotropic: wgpu::Sampler,
@@ -196,6 +196,8 @@ pub struct Renderer {
     overlay_buf: DynBuffer,
     mesh_buf: DynBuffer,
     background: [u8; 3],
+    /// Largest floor texture side to upload, texels (besides the device's own limit).
+    floor_limit: u32,
 }
 
 impl std::fmt::Debug for Renderer {
@@ -385,7 +387,7 @@ impl Renderer {
             }
         };
         let pipes = Self::pipelines(device, &camera_layout, &floor_layout, overview_samples);
-        let floor = Self::upload_floor(&ctx, &floor_layout, &samplers, floor)?;
+        let floor = Self::upload_floor(&ctx, &floor_layout, &samplers, floor, u32::MAX)?;
         Ok(Self {
             ctx,
             floor_layout,
@@ -401,6 +403,7 @@ impl Renderer {
             overlay_buf: DynBuffer::new("overlays"),
             mesh_buf: DynBuffer::new("overview meshes"),
             background: DEFAULT_BACKGROUND_RGB,
+            floor_limit: u32::MAX,
         })
     }
 
@@ -577,9 +580,15 @@ impl Renderer {
         layout: &wgpu::BindGroupLayout,
         samplers: &Samplers,
         spec: &FloorSpec,
+        limit: u32,
     ) -> Result<FloorGpu, RenderError> {
         let levels = build_mips(&spec.image.rgba);
-        let max = ctx.device.limits().max_texture_dimension_2d;
+        let max = ctx
+            .device
+            .limits()
+            .max_texture_dimension_2d
+            .min(limit)
+            .max(1);
         let first_level = levels
             .iter()
             .position(|l| l.width() <= max && l.height() <= max)
@@ -642,6 +651,8 @@ impl Renderer {
         })
     }
 
+    /// Uploads texels `r` of `level` into mip level `mip_level`, in bands of at most 16 MiB
+    /// so that no staging buffer grows with the floor's size.
     fn write_floor_rect(
         ctx: &GpuContext,
         texture: &wgpu::Texture,
@@ -652,46 +663,45 @@ impl Renderer {
         if r.is_empty() {
             return;
         }
-        let full = r.x0 == 0 && r.x1 == level.width();
-        let owned;
-        let data: &[u8] = if full {
-            let row = level.width() as usize * 4;
-            &level.as_raw()[r.y0 as usize * row..r.y1 as usize * row]
-        } else {
-            let mut v = Vec::with_capacity(r.width() as usize * r.height() as usize * 4);
-            let row = level.width() as usize * 4;
-            for y in r.y0..r.y1 {
-                let start = y as usize * row;
-                v.extend_from_slice(
-                    &level.as_raw()[start + r.x0 as usize * 4..start + r.x1 as usize * 4],
-                );
+        const BAND_BYTES: u32 = 16 << 20;
+        let row_bytes = r.width() * 4;
+        let band_rows = (BAND_BYTES / row_bytes).max(1);
+        let pitch = level.width() as usize * 4;
+        let raw = level.as_raw();
+        let mut y0 = r.y0;
+        let mut band = Vec::new();
+        while y0 < r.y1 {
+            let y1 = (y0 + band_rows).min(r.y1);
+            band.clear();
+            for y in y0..y1 {
+                let start = y as usize * pitch + r.x0 as usize * 4;
+                band.extend_from_slice(&raw[start..start + row_bytes as usize]);
             }
-            owned = v;
-            &owned
-        };
-        ctx.queue.write_texture(
-            wgpu::TexelCopyTextureInfo {
-                texture,
-                mip_level,
-                origin: wgpu::Origin3d {
-                    x: r.x0,
-                    y: r.y0,
-                    z: 0,
+            ctx.queue.write_texture(
+                wgpu::TexelCopyTextureInfo {
+                    texture,
+                    mip_level,
+                    origin: wgpu::Origin3d {
+                        x: r.x0,
+                        y: y0,
+                        z: 0,
+                    },
+                    aspect: wgpu::TextureAspect::All,
                 },
-                aspect: wgpu::TextureAspect::All,
-            },
-            data,
-            wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(r.width() * 4),
-                rows_per_image: Some(r.height()),
-            },
-            wgpu::Extent3d {
-                width: r.width(),
-                height: r.height(),
-                depth_or_array_layers: 1,
-            },
-        );
+                &band,
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(row_bytes),
+                    rows_per_image: Some(y1 - y0),
+                },
+                wgpu::Extent3d {
+                    width: r.width(),
+                    height: y1 - y0,
+                    depth_or_array_layers: 1,
+                },
+            );
+            y0 = y1;
+        }
     }
 
     /// The adapter in use, for log headers and summaries.
@@ -716,6 +726,21 @@ impl Renderer {
         self.floor.size[0] / f64::from(used)
     }
 
+    /// Caps the floor texture at `max_side` texels per side (to save GPU memory) and
+    /// re-uploads the floor; images larger than that (or than the device allows) use their
+    /// first mip level that fits, see [`Self::floor_texel_size`].
+    pub fn set_floor_texture_limit(&mut self, max_side: u32) -> Result<(), RenderError> {
+        self.floor_limit = max_side.max(1);
+        let spec = FloorSpec {
+            size: self.floor.size,
+            image: FloorImage {
+                metres_per_texel: self.floor.size[0] / f64::from(self.floor.levels[0].width()),
+                rgba: self.floor.levels[0].clone(),
+            },
+        };
+        self.set_floor(&spec)
+    }
+
     /// Sets the colour shown beyond the floor's edge (8-bit RGB).
     pub fn set_background(&mut self, rgb: [u8; 3]) {
         self.background = rgb;
@@ -726,7 +751,13 @@ impl Renderer {
         floor.validate()?;
         let device = self.ctx.device.clone();
         let gpu = scoped(&device, "uploading the floor", || {
-            Self::upload_floor(&self.ctx, &self.floor_layout, &self.samplers, floor)
+            Self::upload_floor(
+                &self.ctx,
+                &self.floor_layout,
+                &self.samplers,
+                floor,
+                self.floor_limit,
+            )
         })?;
         self.floor = gpu;
         Ok(())
