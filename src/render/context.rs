@@ -256,11 +256,6 @@ impl GpuContext {
     pub fn info(&self) -> &AdapterInfo {
         &self.info
     }
-
-    /// The device limits in force.
-    pub fn limits(&self) -> wgpu::Limits {
-        self.device.limits()
-    }
 }
 
 fn pick_adapter(

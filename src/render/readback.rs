@@ -53,7 +53,7 @@ impl ReadbackLayout {
     }
 
     /// The buffer side of a `copy_texture_to_buffer`.
-    pub fn buffer_layout(&self) -> wgpu::TexelCopyBufferLayout {
+    pub(crate) fn buffer_layout(&self) -> wgpu::TexelCopyBufferLayout {
         wgpu::TexelCopyBufferLayout {
             offset: 0,
             bytes_per_row: Some(self.padded_bytes_per_row),
