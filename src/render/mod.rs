@@ -9,7 +9,16 @@
 //! - [`golden`]: golden-frame comparison for tests and the CLI.
 //!
 //! Colours are plain 8-bit values end to end (no sRGB conversion): a floor texel of value v
-//! renders as v where the view is uniform.
+//! renders as v where the view is uniform. Output is deterministic for a given adapter and
+//! build (byte-identical across renders and processes on lavapipe).
+//!
+//! Hooks for a fault layer:
+//! - floor faults (a gap over an arc, faded paint, stains, objects): paint into a
+//!   [`FloorImage`] with [`FloorImage::paint_ring_arc`], [`FloorImage::paint_disc`] or the
+//!   general [`FloorImage::map_region`], then [`Renderer::update_floor_region`] with the
+//!   returned [`TexelRect`] (or [`Renderer::set_floor`] for a new floor);
+//! - lens faults (occlusion, glare): [`Overlay`]s on each [`PixyCamera`], drawn in the same pass;
+//! - sensor noise: the caller's CPU post-processing of the returned images.
 
 mod camera;
 mod context;
