@@ -8,8 +8,8 @@ use std::process::Command;
 
 use image::{Rgba, RgbaImage};
 use pixytrack::render::{
-    AdapterPreference, FloorImage, FloorSpec, GpuContext, Overlay, OverlayShape, OverviewCamera,
-    PixyCamera, RenderError, Renderer, RobotDraw, PAPER_FLOOR_RGB, PAPER_LINE_RGB,
+    AdapterPreference, FloorImage, FloorSpec, GpuContext, Overlay, OverlayBlend, OverlayShape,
+    OverviewCamera, PixyCamera, RenderError, Renderer, RobotDraw, PAPER_FLOOR_RGB, PAPER_LINE_RGB,
 };
 use render_common::*;
 
@@ -134,6 +134,7 @@ fn overlays_change_only_the_pixels_they_cover() {
         rgb: [0, 0, 255],
         alpha: 0.5,
         feather: 4.0,
+        blend: OverlayBlend::Over,
     });
     // Camera 3: a glare spot.
     with[2]
@@ -186,6 +187,42 @@ fn overlays_change_only_the_pixels_they_cover() {
             k + 1
         );
     }
+}
+
+#[test]
+fn glare_adds_light() {
+    let base_cams = cams(on_circle_pose());
+    let mut with = base_cams.clone();
+    // Camera 2 is centred on the line: light is added on paint and floor alike.
+    with[1]
+        .overlays
+        .push(Overlay::glare([158.0, 104.0], 60.0, 0.1));
+    with[2]
+        .overlays
+        .push(Overlay::glare([158.0, 104.0], 60.0, 1.0));
+    let mut r = renderer();
+    let base = r.render_pixy(&base_cams).unwrap();
+    let over = r.render_pixy(&with).unwrap();
+    let smoothstep = |e0: f64, e1: f64, v: f64| {
+        let t = ((v - e0) / (e1 - e0)).clamp(0.0, 1.0);
+        t * t * (3.0 - 2.0 * t)
+    };
+    for (x, y) in [(158u32, 104u32), (178, 104), (158, 90), (200, 150)] {
+        // Coverage of the glare's soft disc (radius 60 px, transition 120 px) at the pixel.
+        let d = (f64::from(x) + 0.5 - 158.0).hypot(f64::from(y) + 0.5 - 104.0) - 60.0;
+        let want = 255.0 * 0.1 * (1.0 - smoothstep(-60.0, 60.0, d));
+        let (b, o) = (base[1].get_pixel(x, y).0, over[1].get_pixel(x, y).0);
+        for c in 0..3 {
+            let added = f64::from(o[c]) - f64::from(b[c]);
+            assert!(
+                (added - want).abs() <= 1.0,
+                "({x}, {y}) ch {c}: +{added}, want +{want:.2}"
+            );
+        }
+    }
+    // Full strength saturates to white on floor and paint alike.
+    assert_eq!(over[2].get_pixel(158, 104).0, [255, 255, 255, 255]);
+    assert_eq!(over[2].get_pixel(190, 104).0, [255, 255, 255, 255]);
 }
 
 #[test]

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use image::RgbaImage;
 use pixytrack::render::golden::{self, GoldenMode, Status, Tolerance};
 use pixytrack::render::{
-    AdapterPreference, FloorSpec, GpuContext, OverviewCamera, Renderer, RobotDraw,
+    AdapterPreference, FloorSpec, GpuContext, Overlay, OverviewCamera, Renderer, RobotDraw,
 };
 use render_common::*;
 
@@ -20,7 +20,8 @@ fn golden_dir() -> PathBuf {
         .join("golden")
 }
 
-/// Named frames: NAME-pixy1..3 and NAME-overview for each pose, plus one follow view.
+/// Named frames: NAME-pixy1..3 and NAME-overview for each pose, one follow view, and the
+/// three views with lens-fault overlays.
 fn frames(r: &mut Renderer) -> Vec<(String, RgbaImage)> {
     let poses = [
         ("start", start_pose()),
@@ -46,6 +47,17 @@ fn frames(r: &mut Renderer) -> Vec<(String, RgbaImage)> {
         .render_overview(&OverviewCamera::follow([640, 480]), &robot)
         .unwrap();
     out.push(("oncircle-follow".to_string(), follow));
+    // Lens faults: a blob on camera 1, a band on camera 2, glare on camera 3.
+    let mut c = cams(on_circle_pose());
+    c[0].overlays
+        .push(Overlay::blob([100.0, 80.0], 30.0, [30, 25, 20]));
+    c[1].overlays
+        .push(Overlay::band(90.0, 120.0, 316, [15, 15, 15]));
+    c[2].overlays
+        .push(Overlay::glare([170.0, 100.0], 50.0, 0.7));
+    for (k, v) in r.render_pixy(&c).unwrap().into_iter().enumerate() {
+        out.push((format!("overlays-pixy{}", k + 1), v));
+    }
     out
 }
 
@@ -56,7 +68,7 @@ fn golden_frames_match() {
     let set: Vec<(&str, &RgbaImage)> = named.iter().map(|(n, i)| (n.as_str(), i)).collect();
     let mode = GoldenMode::from_env();
     let outcomes = golden::check_set(&set, &golden_dir(), &Tolerance::default(), mode).unwrap();
-    assert_eq!(outcomes.len(), 13);
+    assert_eq!(outcomes.len(), 16);
     let mut failed = Vec::new();
     for o in &outcomes {
         eprintln!("{}", o.summary());

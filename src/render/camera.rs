@@ -39,8 +39,20 @@ pub enum OverlayShape {
     },
 }
 
+/// How an overlay combines with the image under it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OverlayBlend {
+    /// Paint over: `out = dst + (rgb - dst) * a` (occlusion, dirt).
+    #[default]
+    Over,
+    /// Add light: `out = min(dst + rgb * a, 255)` (glare, reflections).
+    Add,
+}
+
 /// A shape blended over one camera's image in the same render pass as the floor: lens
-/// occlusion (an opaque blob or band), glare (a bright soft spot), and the like.
+/// occlusion (an opaque blob or band), glare (a bright soft spot), and the like. `a` below is
+/// `alpha` times the shape's coverage of the pixel (1 inside, easing to 0 across the edge).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Overlay {
     /// Where.
@@ -52,6 +64,8 @@ pub struct Overlay {
     /// Width of the soft edge, px (values below 1 are treated as 1: a one-pixel anti-aliased
     /// edge). Pixels farther than `max(feather, 1) / 2` outside the shape are never touched.
     pub feather: f64,
+    /// Paint over or add light.
+    pub blend: OverlayBlend,
 }
 
 impl Overlay {
@@ -62,6 +76,7 @@ impl Overlay {
             rgb,
             alpha: 1.0,
             feather: 1.0,
+            blend: OverlayBlend::Over,
         }
     }
 
@@ -75,17 +90,19 @@ impl Overlay {
             rgb,
             alpha: 1.0,
             feather: 1.0,
+            blend: OverlayBlend::Over,
         }
     }
 
-    /// A bright glare spot: white, fading out smoothly over a band `2 * radius` wide centred
-    /// on `radius`, `strength` the opacity at the centre (0..1).
+    /// A bright glare spot (px): adds `strength` (0..1 of full scale) of white light at the
+    /// centre, fading out smoothly to nothing at `2 * radius`, half strength at `radius`.
     pub fn glare(center: [f64; 2], radius: f64, strength: f64) -> Self {
         Self {
             shape: OverlayShape::Disc { center, radius },
             rgb: [255, 255, 255],
             alpha: strength,
             feather: 2.0 * radius,
+            blend: OverlayBlend::Add,
         }
     }
 
@@ -349,6 +366,20 @@ impl OverviewCamera {
                 back: 1.2,
                 height: 1.5,
                 ahead: 0.6,
+                fov_y_deg: 50.0,
+            },
+            resolution,
+            outline_px: 2.0,
+        }
+    }
+
+    /// A camera `height` m straight above the robot, north up, 50 deg vertical field of view.
+    pub fn follow_above(resolution: [u32; 2], height: f64) -> Self {
+        Self {
+            mode: OverviewMode::Follow {
+                back: 0.0,
+                height,
+                ahead: 0.0,
                 fov_y_deg: 50.0,
             },
             resolution,
@@ -630,6 +661,16 @@ mod tests {
         let (m, _) = follow.view_proj([4.0, 4.0], [2.0, 1.0, 0.0]);
         let clip = m * Vector4::new(2.6, 1.0, 0.0, 1.0);
         assert!((clip.x / clip.w).abs() < 1e-9 && (clip.y / clip.w).abs() < 1e-9);
+        // Straight above: the robot at the centre, north up, east right.
+        let above = OverviewCamera::follow_above([640, 480], 2.0);
+        let (m, mpp) = above.view_proj([4.0, 4.0], [1.0, 3.0, 2.0]);
+        let ndc = |x: f64, y: f64| {
+            let c = m * Vector4::new(x, y, 0.0, 1.0);
+            [c.x / c.w, c.y / c.w]
+        };
+        assert!(close(ndc(1.0, 3.0), [0.0, 0.0], 1e-9));
+        assert!(ndc(1.0, 3.1)[1] > 0.0 && ndc(1.1, 3.0)[0] > 0.0);
+        assert!((mpp - 2.0 * 2.0 * 25f64.to_radians().tan() / 480.0).abs() < 1e-12);
     }
 
     #[test]

@@ -368,6 +368,29 @@ impl FloorImage {
             (p[0] - center[0]).hypot(p[1] - center[1]) - radius
         })
     }
+
+    /// Paints an axis-aligned rectangle from `min` to `max` (m in {G}), e.g. an object lying on
+    /// the floor. Returns the touched texels.
+    pub fn paint_rect(
+        &mut self,
+        min: [f64; 2],
+        max: [f64; 2],
+        rgb: [u8; 3],
+        alpha: f64,
+    ) -> TexelRect {
+        let s = self.metres_per_texel;
+        let (lo, hi) = (
+            [min[0].min(max[0]), min[1].min(max[1])],
+            [min[0].max(max[0]), min[1].max(max[1])],
+        );
+        let rect = self.texel_rect([lo[0] - s, lo[1] - s], [hi[0] + s, hi[1] + s]);
+        let c = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
+        let h = [(hi[0] - lo[0]) / 2.0, (hi[1] - lo[1]) / 2.0];
+        self.paint_sdf(rect, rgb, alpha, |p| {
+            let q = [(p[0] - c[0]).abs() - h[0], (p[1] - c[1]).abs() - h[1]];
+            q[0].max(0.0).hypot(q[1].max(0.0)) + q[0].max(q[1]).min(0.0)
+        })
+    }
 }
 
 /// The floor to render: a picture stretched over [0, size x] x [0, size y] of {G} at z = 0.
@@ -622,6 +645,29 @@ mod tests {
         assert_eq!(probe(&img, 2.0), 0, "outside the arc untouched");
         assert_eq!(probe(&img, -0.5), 0, "outside the arc untouched");
         assert_eq!(probe(&before, 0.7), 0);
+    }
+
+    #[test]
+    fn rect_covers_its_box() {
+        let mut img = FloorImage::filled([1.0, 1.0], 0.01, [200, 200, 200]).unwrap();
+        let r = img.paint_rect([0.2, 0.6], [0.4, 0.7], [10, 20, 30], 1.0);
+        assert!(!r.is_empty());
+        // Texel centres well inside / outside.
+        let at = |img: &FloorImage, x: f64, y: f64| {
+            img.rgba
+                .get_pixel((x / 0.01) as u32, ((1.0 - y) / 0.01) as u32)
+                .0
+        };
+        assert_eq!(at(&img, 0.3, 0.65), [10, 20, 30, 255]);
+        assert_eq!(at(&img, 0.3, 0.55), [200, 200, 200, 255]);
+        assert_eq!(at(&img, 0.45, 0.65), [200, 200, 200, 255]);
+        // Exactly 0.2 m x 0.1 m of paint.
+        let ink: f64 = img
+            .rgba
+            .pixels()
+            .map(|p| f64::from(200 - p.0[0]) / 190.0)
+            .sum::<f64>();
+        assert!((ink * 1e-4 - 0.02).abs() < 2e-4, "{ink}");
     }
 
     #[test]

@@ -31,8 +31,8 @@ mod robot;
 use std::path::PathBuf;
 
 pub use camera::{
-    pixy_mounts, pixy_rig, Overlay, OverlayShape, OverviewCamera, OverviewMode, PixyCamera,
-    PIXY_FOV_DEG, PIXY_HEIGHT, PIXY_RESOLUTION, PIXY_SPACING,
+    pixy_mounts, pixy_rig, Overlay, OverlayBlend, OverlayShape, OverviewCamera, OverviewMode,
+    PixyCamera, PIXY_FOV_DEG, PIXY_HEIGHT, PIXY_RESOLUTION, PIXY_SPACING,
 };
 pub use context::{
     AdapterInfo, AdapterPreference, GpuContext, ADAPTER_ENV, SOFTWARE_DRIVER_PACKAGES,

@@ -8,7 +8,9 @@ use bytemuck::{Pod, Zeroable};
 use image::RgbaImage;
 use nalgebra::Matrix4;
 
-use super::camera::{Overlay, OverlayShape, OverviewCamera, OverviewMode, PixyCamera};
+use super::camera::{
+    Overlay, OverlayBlend, OverlayShape, OverviewCamera, OverviewMode, PixyCamera,
+};
 use super::context::{AdapterInfo, AdapterPreference, GpuContext};
 use super::floor::{build_mips, update_mips, FloorImage, FloorSpec, TexelRect};
 use super::readback::ReadbackLayout;
@@ -138,6 +140,7 @@ struct OverviewTarget {
 struct Pipelines {
     pixy_floor: wgpu::RenderPipeline,
     pixy_overlay: wgpu::RenderPipeline,
+    pixy_overlay_add: wgpu::RenderPipeline,
     overview_floor: wgpu::RenderPipeline,
     overview_body: wgpu::RenderPipeline,
     overview_lines: wgpu::RenderPipeline,
@@ -458,6 +461,18 @@ impl Renderer {
                 operation: wgpu::BlendOperation::Add,
             },
         };
+        let add_blend = wgpu::BlendState {
+            color: wgpu::BlendComponent {
+                src_factor: wgpu::BlendFactor::SrcAlpha,
+                dst_factor: wgpu::BlendFactor::One,
+                operation: wgpu::BlendOperation::Add,
+            },
+            alpha: wgpu::BlendComponent {
+                src_factor: wgpu::BlendFactor::Zero,
+                dst_factor: wgpu::BlendFactor::One,
+                operation: wgpu::BlendOperation::Add,
+            },
+        };
         let depth = |write: bool, compare: wgpu::CompareFunction| wgpu::DepthStencilState {
             format: DEPTH_FORMAT,
             depth_write_enabled: Some(write),
@@ -533,6 +548,18 @@ impl Renderer {
                 buffers: &overlay_vb,
                 topology: wgpu::PrimitiveTopology::TriangleList,
                 blend: Some(alpha_blend),
+                depth: None,
+                samples: 1,
+            }),
+            pixy_overlay_add: make(P {
+                label: "pixy additive overlays",
+                layout: &camera_pl,
+                module: &overlay_sm,
+                vs: "vs_overlay",
+                fs: "fs_overlay",
+                buffers: &overlay_vb,
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                blend: Some(add_blend),
                 depth: None,
                 samples: 1,
             }),
@@ -934,10 +961,25 @@ impl Renderer {
                 pass.set_bind_group(1, &self.floor.bind_group, &[]);
                 pass.draw(0..4, 0..1);
                 if let (false, Some(buf)) = (ranges[i].is_empty(), overlay_buffer.as_ref()) {
-                    pass.set_pipeline(&self.pipes.pixy_overlay);
-                    pass.set_bind_group(0, &self.uniform_group, &[offset]);
                     pass.set_vertex_buffer(0, buf.slice(..));
-                    pass.draw(0..6, ranges[i].clone());
+                    // In order, one draw per run of overlays with the same blending.
+                    let first = ranges[i].start;
+                    let mut k = 0usize;
+                    while k < c.overlays.len() {
+                        let mode = c.overlays[k].blend;
+                        let run = c.overlays[k..]
+                            .iter()
+                            .take_while(|o| o.blend == mode)
+                            .count();
+                        pass.set_pipeline(match mode {
+                            OverlayBlend::Over => &self.pipes.pixy_overlay,
+                            OverlayBlend::Add => &self.pipes.pixy_overlay_add,
+                        });
+                        pass.set_bind_group(0, &self.uniform_group, &[offset]);
+                        let s = first + k as u32;
+                        pass.draw(0..6, s..s + run as u32);
+                        k += run;
+                    }
                 }
             }
         }
