@@ -339,12 +339,27 @@ pub struct EstimatorConfig {
     /// geometry the uncorrected fit is biased by about 3 cm in e2 even on the circle.
     /// `false` gives the paper's estimator exactly as printed.
     pub chord_correction: bool,
+    /// How the circle centre is found: `paper` = eq (5) through the three segment centres;
+    /// `known_radius` = then refined by least squares over every segment end (A, B) of the
+    /// sensors that see the line, with the radius fixed at R (Table I).
+    pub fit: CircleFit,
+}
+
+/// Circle fit of the estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CircleFit {
+    /// Eq (5): the circle through the three centres C1, C2, C3 (free radius).
+    Paper,
+    /// Eq (5), then least squares of |p - c| = R over the segment ends A_i, B_i.
+    KnownRadius,
 }
 
 impl Default for EstimatorConfig {
     fn default() -> Self {
         Self {
             chord_correction: true,
+            fit: CircleFit::KnownRadius,
         }
     }
 }

@@ -209,6 +209,7 @@ pub struct Estimator {
     rig: SensorRig,
     radius: f64,
     chord_correction: bool,
+    known_radius_fit: bool,
     held_center_g: Option<[f64; 2]>,
     last_center_r: [f64; 2],
 }
@@ -228,9 +229,17 @@ impl Estimator {
             rig,
             radius,
             chord_correction,
+            known_radius_fit: false,
             held_center_g: initial_center_g,
             last_center_r: [0.0, radius],
         }
+    }
+
+    /// Refines each fit by least squares with the radius fixed (see
+    /// [`crate::config::CircleFit::KnownRadius`]).
+    pub fn with_known_radius_fit(mut self, on: bool) -> Self {
+        self.known_radius_fit = on;
+        self
     }
 
     /// One estimate from the three sensors' segments and the current odometry pose.
@@ -261,6 +270,18 @@ impl Estimator {
                     })
                     .collect();
                 (center, mode, radius_fit) = self.fit(segs, &corrected);
+            }
+        }
+        if self.known_radius_fit {
+            if let Some(c0) = center {
+                let pts: Vec<[f64; 2]> = cs
+                    .iter()
+                    .flat_map(|&(i, _)| {
+                        let s = segs[i].expect("valid");
+                        [to_r(i, s.a), to_r(i, s.b)]
+                    })
+                    .collect();
+                center = fit_known_radius(&pts, r, c0).or(center);
             }
         }
         let center_r = match center {
@@ -331,6 +352,49 @@ impl Estimator {
             _ => (None, EstimateMode::Hold, None),
         }
     }
+}
+
+/// Least-squares centre of a circle of known radius `r` through `pts` (Gauss-Newton on
+/// sum (|p - c| - r)^2 from `init`, which picks the side of the line the centre is on).
+/// `None` if it does not converge to a finite point.
+pub fn fit_known_radius(pts: &[[f64; 2]], r: f64, init: [f64; 2]) -> Option<[f64; 2]> {
+    if pts.len() < 2 {
+        return None;
+    }
+    let mut c = init;
+    for _ in 0..20 {
+        // Normal equations of the linearised residuals.
+        let (mut jtj, mut jtr) = ([[0.0f64; 2]; 2], [0.0f64; 2]);
+        for p in pts {
+            let dx = c[0] - p[0];
+            let dy = c[1] - p[1];
+            let d = dx.hypot(dy);
+            if d < 1e-12 {
+                continue;
+            }
+            let j = [dx / d, dy / d];
+            let res = d - r;
+            for a in 0..2 {
+                jtr[a] += j[a] * res;
+                for b in 0..2 {
+                    jtj[a][b] += j[a] * j[b];
+                }
+            }
+        }
+        let det = jtj[0][0] * jtj[1][1] - jtj[0][1] * jtj[1][0];
+        if det.abs() < 1e-18 {
+            break;
+        }
+        let step = [
+            (jtj[1][1] * jtr[0] - jtj[0][1] * jtr[1]) / det,
+            (jtj[0][0] * jtr[1] - jtj[1][0] * jtr[0]) / det,
+        ];
+        c = [c[0] - step[0], c[1] - step[1]];
+        if step[0].hypot(step[1]) < 1e-10 {
+            break;
+        }
+    }
+    (c[0].is_finite() && c[1].is_finite()).then_some(c)
 }
 
 /// Moves a chord midpoint `c` (chord ends `a`, `b`) out onto the arc of radius `r`: by the
@@ -448,6 +512,19 @@ mod tests {
         assert!(e.iter().all(|x| x.abs() < 1e-12), "{e:?}");
         assert!((c[1] - 1.0).abs() < 1e-12);
         assert!(e3_from_center(c).abs() < 1e-12);
+    }
+
+    #[test]
+    fn known_radius_fit_recovers_the_centre() {
+        let pts: Vec<[f64; 2]> = (0..6)
+            .map(|k| {
+                let a = -1.8 + 0.1 * k as f64;
+                [1.0 * a.cos(), 1.0 * a.sin() + 1.0]
+            })
+            .collect();
+        let c = fit_known_radius(&pts, 1.0, [0.1, 0.8]).unwrap();
+        assert!(c[0].abs() < 1e-9 && (c[1] - 1.0).abs() < 1e-9, "{c:?}");
+        assert!(fit_known_radius(&pts[..1], 1.0, [0.0, 1.0]).is_none());
     }
 
     #[test]

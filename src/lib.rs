@@ -13,6 +13,7 @@ pub mod output;
 pub mod plant;
 pub mod render;
 pub mod run;
+pub mod scene;
 pub mod sensing;
 pub mod sim;
 pub mod sweep;

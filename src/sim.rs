@@ -243,12 +243,15 @@ impl Simulation {
         let reading = self.sensing.sense(t, self.plant.state())?;
         self.times.sensing += t0.elapsed().as_secs_f64();
         if self.sense_k == 0 && self.sc.sensors.model != crate::config::SensorModel::Truth {
-            let v = reading.estimate.sensors_valid;
-            if v != 0b111 {
-                let missing: Vec<String> = (0..3)
-                    .filter(|i| v & (1 << i) == 0)
-                    .map(|i| (i + 1).to_string())
-                    .collect();
+            // Assumption 1 is about the geometry at t = 0 (a real Pixy2 reports its first
+            // valid vector only on its second frame), so it is checked on ideal segments.
+            let ideal = crate::sensing::GeometricSensing::new(&self.sc);
+            let segs = ideal.segments(&self.plant.state().pose);
+            let missing: Vec<String> = (0..3)
+                .filter(|&i| segs[i].is_none())
+                .map(|i| (i + 1).to_string())
+                .collect();
+            if !missing.is_empty() {
                 self.warnings.push(format!(
                     "Assumption 1 does not hold at t = 0: sensor(s) {} do not see the line; \
                      the estimator starts from fallbacks",

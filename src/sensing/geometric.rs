@@ -38,7 +38,8 @@ impl GeometricSensing {
                 sc.track.radius,
                 sc.estimator.chord_correction,
                 Some(sc.track.center),
-            ),
+            )
+            .with_known_radius_fit(sc.estimator.fit == crate::config::CircleFit::KnownRadius),
             faults: FaultSet::new(sc),
         }
     }

@@ -10,9 +10,11 @@ use crate::config::{Scenario, SensorModel};
 use crate::estimate::{Estimate, Segment};
 use crate::plant::PlantState;
 
+pub mod camera;
 pub mod geometric;
 pub mod truth;
 
+pub use camera::{CameraFrame, CameraSensing};
 pub use geometric::GeometricSensing;
 pub use truth::TruthSensing;
 
@@ -50,6 +52,14 @@ pub trait Sensing: Send {
     fn stage_times(&self) -> Vec<(&'static str, f64)> {
         Vec::new()
     }
+    /// The last rendered frame, for models that render.
+    fn camera_frame(&self) -> Option<&CameraFrame> {
+        None
+    }
+    /// The rendered scene, for models that render (shared with the video).
+    fn scene(&self) -> Option<crate::scene::SharedScene> {
+        None
+    }
 }
 
 /// Creates the sensing model a scenario selects.
@@ -57,9 +67,6 @@ pub fn create(sc: &Scenario) -> Result<Box<dyn Sensing>, SensingError> {
     match sc.sensors.model {
         SensorModel::Truth => Ok(Box::new(TruthSensing::new(sc))),
         SensorModel::Geometric => Ok(Box::new(GeometricSensing::new(sc))),
-        SensorModel::Camera => Err(SensingError::Unavailable(
-            "camera".into(),
-            "rendered-camera sensing is not built yet; use sensors.model = \"geometric\"".into(),
-        )),
+        SensorModel::Camera => Ok(Box::new(CameraSensing::open(sc)?)),
     }
 }
