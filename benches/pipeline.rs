@@ -23,6 +23,7 @@ fn kinematic_loop(c: &mut Criterion) {
         let opts = RunOptions {
             out_dir: None,
             plots: false,
+            video: None,
         };
         g.bench_function(format!("kinematic_{sensors}"), |b| {
             b.iter(|| run(&sc, &opts, |_| {}).expect("run"))

@@ -1035,7 +1035,18 @@ impl Scenario {
                 );
             }
         }
-        v.positive("render.video_fps", rc.video_fps);
+        if !(rc.video_fps.is_finite()
+            && rc.video_fps.fract() == 0.0
+            && (1.0..=100.0).contains(&rc.video_fps))
+        {
+            v.fail(
+                "render.video_fps",
+                &format!(
+                    "must be a whole number of frames per second, 1..100 (got {})",
+                    rc.video_fps
+                ),
+            );
+        }
         for (i, f) in self.faults.iter().enumerate() {
             let k = format!("faults[{i}]");
             v.non_negative(&format!("{k}.from"), f.from);

@@ -4,11 +4,15 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::config::Scenario;
+use crate::output::compose::{compose_frame, InsetOverlay};
 use crate::output::log::{CsvLog, LogRow, OutputError};
 use crate::output::plots;
 use crate::output::summary::{Metrics, Summary};
+use crate::output::video::{VideoError, VideoFormat, VideoWriter};
+use crate::scene::{Scene, SharedScene};
 use crate::sim::{SimError, Simulation, StageTimes};
 use crate::track::Circle;
+use crate::vision::{calib, Features};
 
 /// Failures of a run.
 #[derive(Debug, thiserror::Error)]
@@ -19,6 +23,12 @@ pub enum RunError {
     /// Writing an output failed.
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// Writing the video failed.
+    #[error("video: {0}")]
+    Video(#[from] VideoError),
+    /// Rendering a video frame failed.
+    #[error("video frame: {0}")]
+    Render(#[from] crate::render::RenderError),
 }
 
 /// What to write.
@@ -28,6 +38,8 @@ pub struct RunOptions {
     pub out_dir: Option<PathBuf>,
     /// Draw `plots/*.png`.
     pub plots: bool,
+    /// Write `video.mp4` / `video.gif` (needs `out_dir`); `None` = no video.
+    pub video: Option<VideoFormat>,
 }
 
 impl Default for RunOptions {
@@ -35,6 +47,7 @@ impl Default for RunOptions {
         Self {
             out_dir: None,
             plots: true,
+            video: None,
         }
     }
 }
@@ -48,6 +61,12 @@ pub struct RunReport {
     pub summary: Summary,
     /// Wall time per stage.
     pub times: StageTimes,
+    /// Wall time per stage inside the sensing model (render, extraction, estimation), s.
+    pub sensing_stages: Vec<(&'static str, f64)>,
+    /// Wall time spent on the video (render overview, compose, encode), s.
+    pub video_time: f64,
+    /// Video frames written.
+    pub video_frames: u64,
 }
 
 /// Builds the summary of a finished simulation.
@@ -113,6 +132,123 @@ pub fn write_summary(dir: &Path, s: &Summary) -> Result<(), OutputError> {
     std::fs::write(&path, text).map_err(|e| OutputError::io(&path, e))
 }
 
+/// The video of a run: overview with the three Pixy2 views inset, at `render.video_fps`
+/// of simulated time.
+struct Video {
+    writer: VideoWriter,
+    scene: SharedScene,
+    fps: f64,
+    next: u64,
+    time: f64,
+}
+
+impl Video {
+    fn open(
+        sc: &Scenario,
+        sim: &Simulation,
+        path: &std::path::Path,
+        fmt: VideoFormat,
+    ) -> Result<Self, RunError> {
+        let scene = match sim.sensing().scene() {
+            Some(s) => s,
+            None => Scene::new(sc)?.shared(),
+        };
+        let [w, h] = sc.render.overview_resolution;
+        let fps = sc.render.video_fps;
+        let writer = VideoWriter::create(path, fmt, w, h, fps as u32)?;
+        Ok(Self {
+            writer,
+            scene,
+            fps,
+            next: 0,
+            time: 0.0,
+        })
+    }
+
+    /// Adds frames up to the row's time.
+    fn on_row(
+        &mut self,
+        sim: &Simulation,
+        row: &LogRow,
+        footprint: [f64; 2],
+    ) -> Result<(), RunError> {
+        if row.t + 1e-9 < self.next as f64 / self.fps {
+            return Ok(());
+        }
+        let t0 = Instant::now();
+        let pose = sim.plant_state().pose;
+        let mut scene = self.scene.lock().map_err(|_| OutputError::Plot {
+            path: "video".into(),
+            msg: "renderer poisoned".into(),
+        })?;
+        let (insets, overlays) = match sim.sensing().camera_frame() {
+            Some(f) => (
+                f.images.clone(),
+                std::array::from_fn(|i| {
+                    inset_of_features(&f.features[i], row.sensors_valid & (1 << i) != 0)
+                }),
+            ),
+            None => {
+                let imgs = scene.render_views(&pose, row.t, self.next)?;
+                let ov =
+                    std::array::from_fn(|i| inset_of_segment(row.segments[i].as_ref(), footprint));
+                (imgs, ov)
+            }
+        };
+        let overview = scene.render_overview(&pose, row.t)?;
+        drop(scene);
+        let caption = format!(
+            "t {:.2} s  e1 {:+.3} m  e2 {:+.3} m  e3 {:+.3} rad  v {:.2} m/s  w {:.2} rad/s  [{}]",
+            row.t, row.e[0], row.e[1], row.e[2], row.v, row.w, row.estimate_mode
+        );
+        let frame = compose_frame(&overview, &insets, &overlays, &caption);
+        // One frame per video tick that this control tick reaches (control rate >= fps).
+        while row.t + 1e-9 >= self.next as f64 / self.fps {
+            self.writer.push(&frame)?;
+            self.next += 1;
+        }
+        self.time += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+}
+
+/// PixyMon-style overlay of an extractor's features.
+fn inset_of_features(f: &Features, valid: bool) -> InsetOverlay {
+    let v4 = |v: &crate::vision::Vector| {
+        [
+            f32::from(v.x0),
+            f32::from(v.y0),
+            f32::from(v.x1),
+            f32::from(v.y1),
+        ]
+    };
+    InsetOverlay {
+        vectors: f.vectors.iter().map(v4).collect(),
+        main: f.main.as_ref().map(v4),
+        intersections: f
+            .intersections
+            .iter()
+            .map(|i| [f32::from(i.x), f32::from(i.y)])
+            .collect(),
+        valid,
+    }
+}
+
+/// Overlay of an ideal segment (metres in {Ci}) in grid units.
+fn inset_of_segment(s: Option<&crate::estimate::Segment>, footprint: [f64; 2]) -> InsetOverlay {
+    let main = s.map(|s| {
+        let a = calib::sensor_to_grid(s.a[0], s.a[1], footprint);
+        let b = calib::sensor_to_grid(s.b[0], s.b[1], footprint);
+        [a[0] as f32, a[1] as f32, b[0] as f32, b[1] as f32]
+    });
+    InsetOverlay {
+        vectors: main.into_iter().collect(),
+        main,
+        intersections: Vec::new(),
+        valid: s.is_some(),
+    }
+}
+
 /// Runs a scenario to its end. `on_row` sees each row as it is made (progress bars).
 pub fn run(
     sc: &Scenario,
@@ -128,10 +264,29 @@ pub fn run(
         }
         None => None,
     };
+    let mut video = match (&opts.out_dir, opts.video) {
+        (Some(d), Some(fmt)) => {
+            let path = d.join(format!("video.{}", fmt.extension()));
+            match Video::open(sc, &sim, &path, fmt) {
+                Ok(v) => Some(v),
+                // Ideal sensing needs no GPU: without one, the run goes on without a video.
+                Err(RunError::Render(e)) => {
+                    sim.warn(format!("no video: {e}"));
+                    None
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        _ => None,
+    };
+    let footprint = crate::track::SensorRig::of(sc).footprint;
     let mut rows = Vec::with_capacity((sc.duration * sc.controller.rate) as usize + 2);
     while let Some(row) = sim.next_row()? {
         if let Some(l) = log.as_mut() {
             l.push(&row)?;
+        }
+        if let Some(v) = video.as_mut() {
+            v.on_row(&sim, &row, footprint)?;
         }
         on_row(&row);
         rows.push(row);
@@ -139,6 +294,14 @@ pub fn run(
     if let Some(l) = log {
         l.finish()?;
     }
+    let (video_time, video_frames) = match video {
+        Some(v) => {
+            let t = v.time;
+            let stats = v.writer.finish()?;
+            (t, stats.frames)
+        }
+        None => (0.0, 0),
+    };
     let wall = start.elapsed().as_secs_f64();
     let summary = summarize(&sim, &rows, wall);
     if let Some(d) = &opts.out_dir {
@@ -157,5 +320,8 @@ pub fn run(
         rows,
         summary,
         times: sim.times.clone(),
+        sensing_stages: sim.sensing().stage_times(),
+        video_time,
+        video_frames,
     })
 }

@@ -11,7 +11,7 @@ use image::RgbaImage;
 use crate::config::{FaultKind, OcclusionShape, OverviewMode, Scenario, Sensors};
 use crate::faults::{apply_pixel_effects, FaultSet};
 use crate::render::{
-    AdapterInfo, AdapterPreference, FloorImage, FloorSpec, OverviewCamera, Overlay, PixyCamera,
+    AdapterInfo, AdapterPreference, FloorImage, FloorSpec, Overlay, OverviewCamera, PixyCamera,
     RenderError, Renderer, RobotDraw,
 };
 use crate::track::{Circle, Pose, SensorRig};
@@ -224,7 +224,12 @@ impl Scene {
                             ),
                             OcclusionShape::Band => {
                                 let half = 0.5 * coverage * h;
-                                Overlay::band(c[1] - half, c[1] + half, s.resolution[0], OCCLUSION_RGB)
+                                Overlay::band(
+                                    c[1] - half,
+                                    c[1] + half,
+                                    s.resolution[0],
+                                    OCCLUSION_RGB,
+                                )
                             }
                         });
                     }

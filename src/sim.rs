@@ -166,6 +166,11 @@ impl Simulation {
         }
     }
 
+    /// Records a warning for the summary.
+    pub fn warn(&mut self, msg: String) {
+        self.warnings.push(msg);
+    }
+
     /// Warnings raised so far.
     pub fn warnings(&self) -> &[String] {
         &self.warnings

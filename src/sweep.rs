@@ -531,6 +531,7 @@ pub fn run_one(sweep: &Sweep, index: usize) -> RunRow {
     let opts = RunOptions {
         out_dir: None,
         plots: false,
+        video: None,
     };
     match run(&sc, &opts, |_| {}) {
         Ok(r) => {

@@ -37,6 +37,7 @@ fn figures(name: &str, sensors: &str, duration: f64) -> BTreeMap<String, f64> {
         &RunOptions {
             out_dir: None,
             plots: false,
+            video: None,
         },
         |_| {},
     )

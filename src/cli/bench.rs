@@ -25,6 +25,7 @@ pub fn execute(a: &BenchArgs) -> anyhow::Result<ExitCode> {
     let opts = RunOptions {
         out_dir: None,
         plots: false,
+        video: None,
     };
     let mut best: Option<(f64, pixytrack::run::RunReport)> = None;
     for _ in 0..a.repeat.max(1) {

@@ -49,6 +49,16 @@ pub fn main() -> ExitCode {
     }
 }
 
+/// Makes `--adapter` win over `PIXYTRACK_ADAPTER` for the rest of the process (validated).
+pub fn select_adapter(flag: Option<&str>) -> anyhow::Result<()> {
+    if let Some(f) = flag {
+        let pref = pixytrack::render::AdapterPreference::resolve(Some(f))?;
+        // Set before any thread or GPU instance exists.
+        std::env::set_var(pixytrack::render::ADAPTER_ENV, pref.to_string());
+    }
+    Ok(())
+}
+
 /// Loads the scenario named on the command line (a file or a built-in name; none = the
 /// built-in `paper-fig5`) with `--set` overrides.
 pub fn load_scenario(

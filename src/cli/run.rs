@@ -24,6 +24,15 @@ pub struct RunArgs {
     /// Do not draw plots.
     #[arg(long)]
     pub no_plots: bool,
+    /// Do not write a video.
+    #[arg(long)]
+    pub no_video: bool,
+    /// Video format: mp4 (H.264) or gif.
+    #[arg(long, default_value = "mp4")]
+    pub video_format: String,
+    /// Graphics adapter: auto, hardware, lavapipe or gl (default: $PIXYTRACK_ADAPTER, else auto).
+    #[arg(long)]
+    pub adapter: Option<String>,
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
@@ -78,7 +87,13 @@ impl Progress {
 
 /// Runs the scenario and reports where the outputs are.
 pub fn execute(a: &RunArgs) -> anyhow::Result<ExitCode> {
+    super::select_adapter(a.adapter.as_deref())?;
     let sc = super::load_scenario(a.scenario.as_deref(), &a.set)?;
+    let video = if a.no_video {
+        None
+    } else {
+        Some(a.video_format.parse::<pixytrack::output::video::VideoFormat>()?)
+    };
     let out = a
         .out
         .clone()
@@ -86,6 +101,7 @@ pub fn execute(a: &RunArgs) -> anyhow::Result<ExitCode> {
     let opts = RunOptions {
         out_dir: Some(out.clone()),
         plots: !a.no_plots,
+        video,
     };
     let mut progress = Progress::new(sc.duration, !a.quiet);
     let report = run(&sc, &opts, |row| progress.set(row.t))
@@ -111,6 +127,14 @@ pub fn execute(a: &RunArgs) -> anyhow::Result<ExitCode> {
             s.rms_e3,
             s.real_time_factor
         );
+        if let Some(ad) = &s.adapter {
+            println!(
+                "adapter: {} ({}, {})",
+                ad["name"].as_str().unwrap_or("?"),
+                ad["backend"].as_str().unwrap_or("?"),
+                ad["driver"].as_str().unwrap_or("?")
+            );
+        }
         println!("outputs in {}", out.display());
     }
     Ok(ExitCode::SUCCESS)
