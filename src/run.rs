@@ -325,3 +325,41 @@ pub fn run(
         video_frames,
     })
 }
+
+/// Renders the three Pixy2 views and the overview at each of `times` (s, ascending) of a
+/// scenario's run: the run is simulated (its own plant and sensing) up to each time. Names
+/// are `t{T}-pixy1` .. `t{T}-pixy3` and `t{T}-overview`.
+pub fn render_frames(
+    sc: &Scenario,
+    times: &[f64],
+) -> Result<Vec<(String, image::RgbaImage)>, RunError> {
+    let mut sim = Simulation::new(sc)?;
+    let scene = match sim.sensing().scene() {
+        Some(s) => s,
+        None => Scene::new(sc)?.shared(),
+    };
+    let mut out = Vec::new();
+    let mut sorted = times.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    for (k, &t) in sorted.iter().enumerate() {
+        while sim.time() + 1e-9 < t && !sim.finished() {
+            if sim.next_row()?.is_none() {
+                break;
+            }
+        }
+        let pose = sim.plant_state().pose;
+        let now = sim.time().min(t.max(0.0));
+        let mut s = scene.lock().map_err(|_| OutputError::Plot {
+            path: "frames".into(),
+            msg: "renderer poisoned".into(),
+        })?;
+        let views = s.render_views(&pose, now, k as u64)?;
+        let overview = s.render_overview(&pose, now)?;
+        let tag = format!("t{t}");
+        for (i, v) in views.into_iter().enumerate() {
+            out.push((format!("{tag}-pixy{}", i + 1), v));
+        }
+        out.push((format!("{tag}-overview"), overview));
+    }
+    Ok(out)
+}

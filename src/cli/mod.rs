@@ -6,6 +6,9 @@ use clap::{Parser, Subcommand};
 
 mod bench;
 mod check;
+mod compare;
+mod extract;
+mod render;
 mod run;
 mod sweep;
 
@@ -28,6 +31,14 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Run a grid or Monte Carlo sweep over scenario keys (or merge shards of one).
     Sweep(sweep::SweepArgs),
+    /// Write the three Pixy2 views and the overview at a time of a scenario's run.
+    Render(render::RenderArgs),
+    /// Check (or update) rendered frames against golden images, for CI.
+    Frames(render::FramesArgs),
+    /// Run the Pixy2-like line extractor on images (rendered, or photos from a Pixy2).
+    Extract(extract::ExtractArgs),
+    /// Run a scenario with every sensing model and plant and compare the errors.
+    Compare(compare::CompareArgs),
 }
 
 /// Parses the arguments and runs the command; errors are printed as one line.
@@ -39,6 +50,10 @@ pub fn main() -> ExitCode {
         Some(Command::Check(a)) => check::execute(&a),
         Some(Command::Bench(a)) => bench::execute(&a),
         Some(Command::Sweep(a)) => sweep::execute(&a),
+        Some(Command::Render(a)) => render::execute_render(&a),
+        Some(Command::Frames(a)) => render::execute_frames(&a),
+        Some(Command::Extract(a)) => extract::execute(&a),
+        Some(Command::Compare(a)) => compare::execute(&a),
     };
     match result {
         Ok(code) => code,

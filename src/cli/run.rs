@@ -92,7 +92,10 @@ pub fn execute(a: &RunArgs) -> anyhow::Result<ExitCode> {
     let video = if a.no_video {
         None
     } else {
-        Some(a.video_format.parse::<pixytrack::output::video::VideoFormat>()?)
+        Some(
+            a.video_format
+                .parse::<pixytrack::output::video::VideoFormat>()?,
+        )
     };
     let out = a
         .out

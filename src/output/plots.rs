@@ -249,3 +249,110 @@ pub fn v_over_w(path: &Path, rows: &[LogRow], title: &str) -> Result<(), OutputE
         &[("v / w", BLUE, pts)],
     )
 }
+
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(0, 0, 0),
+    RGBColor(0, 90, 200),
+    RGBColor(220, 50, 30),
+    RGBColor(120, 120, 120),
+    RGBColor(0, 160, 220),
+    RGBColor(240, 150, 0),
+];
+
+/// The error budget overlay of `compare`: robot-centre trajectories of several runs of one
+/// scenario (`compare_trajectory.png`) and their true e2 and e3 against time
+/// (`compare_errors.png`).
+pub fn compare(
+    dir: &Path,
+    runs: &[(String, Vec<LogRow>)],
+    center: [f64; 2],
+    radius: f64,
+    title: &str,
+) -> Result<(), OutputError> {
+    std::fs::create_dir_all(dir).map_err(|e| OutputError::io(dir, e))?;
+    register_font();
+    let path = dir.join("compare_trajectory.png");
+    let root = BitMapBackend::new(&path, (800, 800)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(&path, e))?;
+    let (x0, x1) = range(
+        runs.iter()
+            .flat_map(|r| r.1.iter().map(|r| r.x))
+            .chain([center[0] - radius, center[0] + radius]),
+    );
+    let (y0, y1) = range(
+        runs.iter()
+            .flat_map(|r| r.1.iter().map(|r| r.y))
+            .chain([center[1] - radius, center[1] + radius]),
+    );
+    let span = (x1 - x0).max(y1 - y0);
+    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!("{title}: trajectories by fidelity"),
+            ("sans-serif", 22),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(
+            cx - 0.5 * span..cx + 0.5 * span,
+            cy - 0.5 * span..cy + 0.5 * span,
+        )
+        .map_err(|e| plot_err(&path, e))?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .draw()
+        .map_err(|e| plot_err(&path, e))?;
+    let circle: Vec<(f64, f64)> = (0..=360)
+        .map(|k| {
+            let a = (k as f64).to_radians();
+            (center[0] + radius * a.cos(), center[1] + radius * a.sin())
+        })
+        .collect();
+    chart
+        .draw_series(LineSeries::new(
+            circle,
+            RGBColor(200, 200, 200).stroke_width(4),
+        ))
+        .map_err(|e| plot_err(&path, e))?;
+    for (k, (name, rows)) in runs.iter().enumerate() {
+        let c = PALETTE[k % PALETTE.len()];
+        chart
+            .draw_series(LineSeries::new(
+                rows.iter().map(|r| (r.x, r.y)),
+                c.stroke_width(2),
+            ))
+            .map_err(|e| plot_err(&path, e))?
+            .label(name.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(|e| plot_err(&path, e))?;
+    root.present().map_err(|e| plot_err(&path, e))?;
+    drop(chart);
+    drop(root);
+    let series: Vec<Series<'_>> = runs
+        .iter()
+        .enumerate()
+        .map(|(k, (name, rows))| {
+            (
+                name.as_str(),
+                PALETTE[k % PALETTE.len()],
+                rows.iter().map(|r| (r.t, r.e_true[1])).collect(),
+            )
+        })
+        .collect();
+    time_chart(
+        &dir.join("compare_errors.png"),
+        &format!("{title}: true e2 (m) by fidelity"),
+        "e2_true (m)",
+        &series,
+    )
+}
