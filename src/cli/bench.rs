@@ -17,15 +17,25 @@ pub struct BenchArgs {
     /// Repetitions (the best is reported).
     #[arg(long, default_value_t = 3)]
     pub repeat: u32,
+    /// Also write (and time) the video, into a temporary folder.
+    #[arg(long)]
+    pub video: bool,
+    /// Graphics adapter: auto, hardware, lavapipe or gl.
+    #[arg(long)]
+    pub adapter: Option<String>,
 }
 
 /// Runs the scenario in memory and prints the timings.
 pub fn execute(a: &BenchArgs) -> anyhow::Result<ExitCode> {
+    super::select_adapter(a.adapter.as_deref())?;
     let sc = super::load_scenario(a.scenario.as_deref(), &a.set)?;
+    let tmp = std::env::temp_dir().join(format!("pixytrack-bench-{}", std::process::id()));
     let opts = RunOptions {
-        out_dir: None,
+        out_dir: a.video.then(|| tmp.clone()),
         plots: false,
-        video: None,
+        video: a
+            .video
+            .then_some(pixytrack::output::video::VideoFormat::Mp4),
     };
     let mut best: Option<(f64, pixytrack::run::RunReport)> = None;
     for _ in 0..a.repeat.max(1) {
@@ -37,6 +47,9 @@ pub fn execute(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         }
     }
     let (wall, r) = best.expect("at least one repetition");
+    if a.video {
+        let _ = std::fs::remove_dir_all(&tmp);
+    }
     let sim_s = sc.duration;
     println!(
         "{} (plant {}, sensors {}, dt {} s, control {} Hz)",
@@ -59,23 +72,19 @@ pub fn execute(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         r.summary.steps as f64 / wall
     );
     let per_tick = |x: f64| 1e6 * x / r.summary.ticks.max(1) as f64;
-    println!("stage           total s   us per control tick");
-    println!(
-        "physics      {:>10.4}   {:>10.2}",
-        r.times.physics,
-        per_tick(r.times.physics)
-    );
-    println!(
-        "sensing      {:>10.4}   {:>10.2}",
-        r.times.sensing,
-        per_tick(r.times.sensing)
-    );
-    println!(
-        "control      {:>10.4}   {:>10.2}",
-        r.times.control,
-        per_tick(r.times.control)
-    );
-    let other = wall - r.times.physics - r.times.sensing - r.times.control;
-    println!("other (log)  {:>10.4}   {:>10.2}", other, per_tick(other));
+    println!("{:<20} {:>10}   {:>10}", "stage", "total s", "us / tick");
+    let row = |name: &str, x: f64| println!("{name:<20} {x:>10.4}   {:>10.2}", per_tick(x));
+    row("physics", r.times.physics);
+    row("sensing", r.times.sensing);
+    for (name, x) in &r.sensing_stages {
+        row(&format!("  {name}"), *x);
+    }
+    row("control (SMC)", r.times.control);
+    if a.video {
+        row("video", r.video_time);
+        println!("video frames: {}", r.video_frames);
+    }
+    let other = wall - r.times.physics - r.times.sensing - r.times.control - r.video_time;
+    row("other (log, setup)", other);
     Ok(ExitCode::SUCCESS)
 }
