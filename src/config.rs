@@ -397,6 +397,9 @@ pub struct Motors {
     pub gain: f64,
     /// Encoder counts per wheel revolution.
     pub encoder_cpr: u32,
+    /// Start with the robot already rolling at the wheel speeds of the first command, as the
+    /// kinematic plant does at t = 0, instead of from rest (rapier plant).
+    pub start_rolling: bool,
 }
 
 impl Default for Motors {
@@ -406,6 +409,7 @@ impl Default for Motors {
             time_constant: 0.0,
             gain: 50.0,
             encoder_cpr: 4096,
+            start_rolling: false,
         }
     }
 }
@@ -420,14 +424,27 @@ pub struct Chassis {
     pub size: [f64; 3],
     /// Height of the centre of mass above the floor, m.
     pub com_height: f64,
+    /// Position of the centre of mass along x_R, m (0 = above the axle, negative = behind it,
+    /// towards the rear caster). The chassis box is centred on the centre of mass.
+    pub com_x: f64,
     /// Mass of each driving wheel, kg.
     pub wheel_mass: f64,
-    /// Width of each driving wheel, m.
+    /// Width of each driving wheel, m (the tyre's profile is a half circle of this diameter,
+    /// so the wheel touches the floor in its mid-plane, at `robot.half_track`).
     pub wheel_width: f64,
     /// Radius of the passive ball casters, m.
     pub caster_radius: f64,
-    /// Number of casters (1 = at the rear, 2 = front and rear).
+    /// Number of casters (1 = at the rear, 2 = front and rear), each
+    /// `size[0] / 2 - caster_radius` from the axle.
     pub casters: u32,
+    /// Spring preload of each caster's suspension at ride height, N: the load a caster
+    /// carries when the robot stands level (with 2 casters and the centre of mass above the
+    /// axle, the driving wheels carry the rest of the weight).
+    pub caster_preload: f64,
+    /// Stiffness of each caster's suspension spring, N/m.
+    pub caster_stiffness: f64,
+    /// Damping of each caster's suspension, N s/m.
+    pub caster_damping: f64,
 }
 
 impl Default for Chassis {
@@ -436,10 +453,14 @@ impl Default for Chassis {
             mass: 20.0,
             size: [0.6, 0.6, 0.15],
             com_height: 0.12,
+            com_x: 0.0,
             wheel_mass: 0.5,
             wheel_width: 0.03,
             caster_radius: 0.02,
             casters: 2,
+            caster_preload: 5.0,
+            caster_stiffness: 2_000.0,
+            caster_damping: 150.0,
         }
     }
 }
@@ -750,6 +771,58 @@ impl Scenario {
         v.positive("chassis.caster_radius", ch.caster_radius);
         if !(1..=2).contains(&ch.casters) {
             v.fail("chassis.casters", "must be 1 or 2");
+        }
+        v.finite("chassis.com_x", ch.com_x);
+        v.non_negative("chassis.caster_preload", ch.caster_preload);
+        v.positive("chassis.caster_stiffness", ch.caster_stiffness);
+        v.non_negative("chassis.caster_damping", ch.caster_damping);
+        let travel = crate::plant::rapier::CASTER_TRAVEL;
+        if ch.caster_preload.is_finite()
+            && ch.caster_stiffness.is_finite()
+            && ch.caster_stiffness > 0.0
+            && ch.caster_preload / ch.caster_stiffness >= 0.5 * travel
+        {
+            v.fail(
+                "chassis.caster_preload",
+                &format!(
+                    "the preload compresses the caster spring by caster_preload / \
+                     caster_stiffness, which must stay below {} m (half the caster's travel)",
+                    0.5 * travel
+                ),
+            );
+        }
+        if ch.wheel_width.is_finite()
+            && r.wheel_radius.is_finite()
+            && ch.wheel_width >= 2.0 * r.wheel_radius
+        {
+            v.fail(
+                "chassis.wheel_width",
+                "must be smaller than 2 * robot.wheel_radius (the tyre profile is a half circle \
+                 as wide as the wheel)",
+            );
+        }
+        if ch.caster_radius.is_finite()
+            && ch.size[0].is_finite()
+            && ch.caster_radius >= 0.5 * ch.size[0]
+        {
+            v.fail(
+                "chassis.caster_radius",
+                "must be smaller than half the chassis length chassis.size[0] (casters sit \
+                 under the chassis ends)",
+            );
+        }
+        if ch.com_x.is_finite() && ch.size[0].is_finite() && ch.com_x.abs() >= 0.5 * ch.size[0] {
+            v.fail(
+                "chassis.com_x",
+                "must lie within the chassis: |com_x| < chassis.size[0] / 2",
+            );
+        }
+        if ch.casters == 1 && ch.com_x.is_finite() && ch.com_x >= 0.0 {
+            v.fail(
+                "chassis.com_x",
+                "with a single (rear) caster the centre of mass must be behind the axle \
+                 (com_x < 0), or the robot tips forward",
+            );
         }
         let f = &self.floor;
         for x in f.size {

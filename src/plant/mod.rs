@@ -9,8 +9,10 @@ use crate::config::{PlantModel, Scenario};
 use crate::track::{wrap_angle, Pose};
 
 pub mod kinematic;
+pub mod rapier;
 
 pub use kinematic::KinematicPlant;
+pub use rapier::{RapierPlant, WheelJoints};
 
 /// Failures of a plant at run time.
 #[derive(Debug, thiserror::Error)]
@@ -73,10 +75,7 @@ pub trait Plant: Send {
 pub fn create(sc: &Scenario) -> Result<Box<dyn Plant>, PlantError> {
     match sc.plant.model {
         PlantModel::Kinematic => Ok(Box::new(KinematicPlant::new(sc))),
-        PlantModel::Rapier => Err(PlantError::Unavailable(
-            "rapier".into(),
-            "the rapier3d plant is not built yet; use plant.model = \"kinematic\"".into(),
-        )),
+        PlantModel::Rapier => Ok(Box::new(RapierPlant::new(sc)?)),
     }
 }
 

@@ -1,0 +1,683 @@
+//! The 3D plant: rapier3d rigid bodies for the chassis, two motorised wheels and passive
+//! casters on a floor with friction zones.
+//!
+//! Frames: {G} with z up and the floor at z = 0. The chassis body's frame is {R} lifted to the
+//! axle: its origin is the robot centre (the midpoint of the driving-wheel axle) at height r,
+//! x forward, y left. The right wheel sits at -b along y, the left at +b; both spin about +y,
+//! so a positive wheel speed drives the robot forward. The reported pose is the chassis
+//! origin projected on the floor, with the yaw of the chassis x axis.
+//!
+//! # Bodies
+//! - Chassis: a box of `chassis.size` and `chassis.mass` centred on its centre of mass
+//!   (`chassis.com_x` along x_R, `chassis.com_height` above the floor); the box collides
+//!   with nothing.
+//! - Wheels: mass properties of solid cylinders (radius r, width `chassis.wheel_width`, mass
+//!   `chassis.wheel_mass`) on revolute joints about the axle. The tyre's collision shape is a
+//!   rounded cylinder whose profile is a half circle of the wheel's width, so it touches the
+//!   floor in its mid-plane, `half_track` from the centre.
+//! - Casters: frictionless balls (`chassis.caster_radius`, [`CASTER_MASS`]) at the rear (1)
+//!   or front and rear (2), `chassis.size[0] / 2 - caster_radius` from the axle, each on a
+//!   vertical slide with a preloaded spring-damper (`chassis.caster_preload`,
+//!   `caster_stiffness`, `caster_damping`). A frictionless ball sliding on the floor is an
+//!   ideal swivel caster: it carries load and never drags (friction 0 with
+//!   `CoefficientCombineRule::Min`, so the floor's friction cannot raise it). Rigid casters
+//!   would make the support statically indeterminate (two wheels and two casters): rapier
+//!   then splits the weight arbitrarily (it put 40 % on the casters in a trial), and the
+//!   traction available to the wheels, hence slip, would be an artefact of the solver. With
+//!   sprung casters each caster carries its preload at ride height and the wheels the rest.
+//!
+//! # Joints: impulse, not multibody
+//! Both are built (see [`WheelJoints`]) and compared by `tests/plant_rapier.rs` and
+//! `benches/plant.rs`. With the contact handling below (rolling radius pinned to r, one
+//! contact point per tyre), impulse joints track as well as or better than multibody joints
+//! and run 2 to 3 times faster. Measured at dt = 1 ms, mu = 0.8, targets (20, 10) rad/s:
+//! ground speed error 0.0003 % (impulse) vs 0.006 % (multibody); spin in place
+//! yaw-rate error 0.0002 % vs 0.0007 %; paper-fig5 open-loop replay, change when halving
+//! dt from 1/1200 s: 0.2 mm vs 2.1 mm over 20 s; about 55,000 vs 20,000 steps per second.
+//! An impulse joint does let the light wheel sink about 1.4 mm into the floor under the
+//! robot's weight (soft contact of a 0.5 kg body carrying 100 N; like a stiff tyre's
+//! deflection), which no longer matters since the rolling radius is fixed by the contact
+//! hook. Without that hook multibody joints were better (0.08 % vs 0.73 % speed error: the
+//! sinking wheel rolled on a shorter radius), which is what an earlier trial saw.
+//!
+//! # Motors
+//! A velocity servo per wheel: torque = `motors.gain` * (target - speed), capped at
+//! `motors.stall_torque`, solved implicitly by rapier (force-based motor model, damping =
+//! gain). The target is the controller's eq (11) wheel speed through an optional first-order
+//! lag of `motors.time_constant`, discretised exactly for a target held over a step (the
+//! servo gets the lag's mean over the step). `motors.start_rolling` starts the robot
+//! rolling at the first targets, as the kinematic plant does.
+//!
+//! # Contacts and friction
+//! The floor is a half-space (no seams, no edges). A contact-modification hook handles every
+//! wheel-floor manifold:
+//! - it merges the manifold into one contact: the tyre's profile core has a tiny width, and
+//!   two contact points 0.2 mm apart make a nearly singular twist constraint that chatters at
+//!   high friction (yaw-rate noise of 7 % at mu = 10 before, none after);
+//! - it puts the contact's lever point exactly r below the hub: the solver takes lever arms
+//!   from the midpoint of the two anchors, half the soft-contact penetration inside the tyre,
+//!   so the wheel would roll on a radius that depends on load and time step (0.08 % short);
+//! - it sets the friction coefficient to [`Floor::mu_at`] at the contact point, so friction
+//!   zones need no colliders of their own and there is no bump where zones meet. The
+//!   coefficient applied is reported as `mu` for each wheel.
+//!
+//! # Precision
+//! rapier3d is built for f32. Physics coordinates are therefore relative to an origin near
+//! the robot: whenever the robot centre is more than [`RECENTER_DISTANCE`] from it, all robot
+//! bodies are shifted back by the same offset (an exact translation, since the floor is a
+//! uniform plane) and the offset is added to an f64 origin. Over paper-fig5 this keeps the
+//! f32 round-off at a few micrometres (0.1 mm without it).
+
+use std::sync::atomic::{AtomicU32, Ordering};
+
+use rapier3d::prelude as rp;
+use rapier3d::prelude::{
+    ActiveHooks, CoefficientCombineRule, ColliderBuilder, ColliderHandle, Group,
+    ImpulseJointHandle, InteractionGroups, InteractionTestMode, JointAxis, MotorModel,
+    MultibodyJointHandle, PhysicsHooks, PhysicsWorld, PrismaticJointBuilder, Real,
+    RevoluteJointBuilder, RigidBodyBuilder, RigidBodyHandle, Vector,
+};
+
+use super::{encoder_count, slip_ratio, Odometry, Plant, PlantError, PlantState};
+use crate::config::{Floor, Scenario};
+use crate::track::{wrap_angle, Pose};
+
+/// How the wheels and casters are jointed to the chassis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WheelJoints {
+    /// Impulse (constraint) joints between free bodies: the default (see the module notes).
+    Impulse,
+    /// Reduced-coordinate multibody joints, kept for comparison.
+    Multibody,
+}
+
+/// Half-width of the flat core of the tyre profile, m (the profile is a half circle; a core of
+/// zero width would be a degenerate cylinder).
+const TYRE_CORE_HALF_WIDTH: Real = 1.0e-4;
+
+/// Mass of each caster's moving part (ball and fork), kg; it adds to `chassis.mass`.
+pub const CASTER_MASS: f64 = 0.1;
+
+/// Suspension travel of a caster either way from ride height, m.
+pub const CASTER_TRAVEL: f64 = 0.02;
+
+/// Distance of the robot centre from the physics origin beyond which the robot is shifted
+/// back to it, m. Keeps f32 coordinates small (resolution better than 3e-8 m).
+pub const RECENTER_DISTANCE: f64 = 0.25;
+
+/// Handles wheel-floor contacts (see the module notes) and records the friction it applied.
+struct ContactHook {
+    floor: Floor,
+    /// Physics origin in {G}, m: physics coordinates + origin = {G}.
+    origin: [f64; 2],
+    /// Tyre colliders (right, left).
+    wheels: [ColliderHandle; 2],
+    /// Wheel radius r, m.
+    radius: Real,
+    /// Friction applied to each wheel in the last step (f32 bits; NaN: no contact).
+    applied: [AtomicU32; 2],
+}
+
+impl ContactHook {
+    fn applied(&self, i: usize) -> Option<f64> {
+        let v = f32::from_bits(self.applied[i].load(Ordering::Relaxed));
+        (!v.is_nan()).then_some(f64::from(v))
+    }
+
+    fn clear(&self) {
+        for a in &self.applied {
+            a.store(f32::NAN.to_bits(), Ordering::Relaxed);
+        }
+    }
+}
+
+impl PhysicsHooks for ContactHook {
+    fn modify_solver_contacts(&self, ctx: &mut rp::ContactModificationContext) {
+        let Some(i) = self
+            .wheels
+            .iter()
+            .position(|&h| h == ctx.collider1 || h == ctx.collider2)
+        else {
+            return;
+        };
+        let wheel_is_first = ctx.collider1 == self.wheels[i];
+        let wheel_body = if wheel_is_first {
+            ctx.rigid_body1
+        } else {
+            ctx.rigid_body2
+        };
+        let hub = wheel_body.map(|h| ctx.bodies[h].translation());
+        let Some(m) = ctx.rigid_mut() else {
+            return;
+        };
+        let n = m.solver_contacts.len();
+        if n == 0 {
+            return;
+        }
+        // Inside the hook the anchors are world-space points on each body and the normal
+        // points from collider 1 to collider 2.
+        let normal = *m.normal;
+        let mut mid = Vector::ZERO;
+        let mut dist = 0.0;
+        for c in m.solver_contacts.iter() {
+            mid += (c.anchor1 + c.anchor2) * 0.5;
+            dist += c.dist;
+        }
+        mid /= n as Real;
+        dist /= n as Real;
+        if let Some(hub) = hub {
+            let out = if wheel_is_first { normal } else { -normal };
+            mid += out * (self.radius - (mid - hub).dot(out));
+        }
+        // One contact with the mean separation, its anchors straddling the lever point.
+        m.solver_contacts.truncate(1);
+        let c = &mut m.solver_contacts[0];
+        let half = normal * (0.5 * dist);
+        c.anchor1 = mid - half;
+        c.anchor2 = mid + half;
+        c.dist = dist;
+        let mu = self.floor.mu_at([
+            f64::from(mid.x) + self.origin[0],
+            f64::from(mid.y) + self.origin[1],
+        ]) as Real;
+        *m.friction = mu;
+        self.applied[i].store(mu.to_bits(), Ordering::Relaxed);
+    }
+}
+
+enum Joints {
+    Impulse([ImpulseJointHandle; 2]),
+    Multibody([MultibodyJointHandle; 2]),
+}
+
+/// The rapier3d plant (see the module notes).
+pub struct RapierPlant {
+    world: PhysicsWorld,
+    hook: ContactHook,
+    chassis: RigidBodyHandle,
+    wheels: [RigidBodyHandle; 2],
+    /// Every body of the robot: chassis, right and left wheel, casters.
+    bodies: Vec<RigidBodyHandle>,
+    floor: ColliderHandle,
+    casters: Vec<ColliderHandle>,
+    joints: Joints,
+    /// Wheel radius r, m.
+    r: f64,
+    /// Half track b, m.
+    b: f64,
+    /// `motors.start_rolling`.
+    start_rolling: bool,
+    /// Whether a step has been taken.
+    stepped: bool,
+    /// Encoder counts per revolution.
+    cpr: u32,
+    /// Motor lag time constant, s.
+    tau: f64,
+    /// Motor velocity gain, N m s/rad.
+    gain: Real,
+    /// Motor torque limit, N m.
+    stall: Real,
+    /// Time step the integration parameters are set for, s.
+    dt: f64,
+    /// Targets set by the controller (right, left), rad/s.
+    target: [f64; 2],
+    /// Output of the motor lag at the end of the last step, rad/s.
+    lagged: [f64; 2],
+    /// Wheel angles relative to the chassis, rad (f64 sums of speed * dt).
+    wheel_angle: [f64; 2],
+    odo: Odometry,
+    state: PlantState,
+}
+
+impl std::fmt::Debug for RapierPlant {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RapierPlant")
+            .field("state", &self.state)
+            .finish_non_exhaustive()
+    }
+}
+
+impl RapierPlant {
+    /// A plant at the scenario's start pose, at rest, with impulse joints.
+    pub fn new(sc: &Scenario) -> Result<Self, PlantError> {
+        Self::with_joints(sc, WheelJoints::Impulse)
+    }
+
+    /// A plant at the scenario's start pose, at rest, with the given kind of joints.
+    pub fn with_joints(sc: &Scenario, kind: WheelJoints) -> Result<Self, PlantError> {
+        let start = Pose::start_of(sc);
+        let r = sc.robot.wheel_radius;
+        let b = sc.robot.half_track;
+        let ch = &sc.chassis;
+        let m = &sc.motors;
+
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, 0.0, -9.81);
+        world.integration_parameters.dt = sc.plant.dt as Real;
+
+        // Floor: the half-space z <= 0. Its own friction only reaches the casters, whose
+        // `Min` rule makes it 0; the hook sets the wheels'.
+        let fixed = world.insert_body(RigidBodyBuilder::fixed());
+        let floor = world.insert_collider(
+            ColliderBuilder::halfspace(rp::nalgebra::Unit::new_unchecked(Vector::Z))
+                .friction(sc.floor.mu as Real),
+            Some(fixed),
+        );
+
+        let pose0 = rp::Pose::from_parts(
+            Vector::new(0.0, 0.0, r as Real),
+            rp::Rotation::from_rotation_z(start.theta as Real),
+        );
+        let at = |p: Vector| pose0 * rp::Pose::from_translation(p);
+        let dynamic = |p: Vector| RigidBodyBuilder::dynamic().pose(at(p)).can_sleep(false);
+
+        let chassis = world.insert_body(dynamic(Vector::ZERO));
+        world.insert_collider(
+            ColliderBuilder::cuboid(
+                0.5 * ch.size[0] as Real,
+                0.5 * ch.size[1] as Real,
+                0.5 * ch.size[2] as Real,
+            )
+            .translation(Vector::new(
+                ch.com_x as Real,
+                0.0,
+                (ch.com_height - r) as Real,
+            ))
+            .mass(ch.mass as Real)
+            .collision_groups(InteractionGroups::new(
+                Group::NONE,
+                Group::NONE,
+                InteractionTestMode::And,
+            )),
+            Some(chassis),
+        );
+
+        let (w, wm) = (ch.wheel_width, ch.wheel_mass);
+        let transverse = wm * (3.0 * r * r + w * w) / 12.0;
+        let wheel_mprops = rp::MassProperties::new(
+            Vector::ZERO,
+            wm as Real,
+            Vector::new(
+                transverse as Real,
+                (wm * r * r / 2.0) as Real,
+                transverse as Real,
+            ),
+        );
+        let hubs = [
+            Vector::new(0.0, -b as Real, 0.0),
+            Vector::new(0.0, b as Real, 0.0),
+        ];
+        let mut wheels = [chassis; 2];
+        let mut tyres = [ColliderHandle::invalid(); 2];
+        for i in 0..2 {
+            wheels[i] = world.insert_body(dynamic(hubs[i]));
+            // A parry cylinder's axis is its local y: the axle.
+            tyres[i] = world.insert_collider(
+                ColliderBuilder::round_cylinder(
+                    TYRE_CORE_HALF_WIDTH,
+                    (r - 0.5 * w) as Real,
+                    (0.5 * w) as Real,
+                )
+                .mass_properties(wheel_mprops)
+                .friction(sc.floor.mu as Real)
+                .restitution(0.0)
+                .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS),
+                Some(wheels[i]),
+            );
+        }
+
+        let cr = ch.caster_radius;
+        let cx = 0.5 * ch.size[0] - cr;
+        let caster_x: &[f64] = if ch.casters >= 2 { &[cx, -cx] } else { &[-cx] };
+        let mut bodies = vec![chassis, wheels[0], wheels[1]];
+        let mut casters = Vec::with_capacity(caster_x.len());
+        let mut slides = Vec::with_capacity(caster_x.len());
+        for &x in caster_x {
+            let p = Vector::new(x as Real, 0.0, (cr - r) as Real);
+            let body = world.insert_body(dynamic(p));
+            casters.push(
+                world.insert_collider(
+                    ColliderBuilder::ball(cr as Real)
+                        .mass(CASTER_MASS as Real)
+                        .friction(0.0)
+                        .friction_combine_rule(CoefficientCombineRule::Min)
+                        .restitution(0.0),
+                    Some(body),
+                ),
+            );
+            bodies.push(body);
+            slides.push((body, p));
+        }
+
+        let wheel_joint = |hub: Vector| {
+            RevoluteJointBuilder::new(Vector::Y)
+                .local_anchor1(hub)
+                .local_anchor2(Vector::ZERO)
+                .contacts_enabled(false)
+                .motor_model(MotorModel::ForceBased)
+                .motor_velocity(0.0, m.gain as Real)
+                .motor_max_force(m.stall_torque as Real)
+        };
+        // Slide coordinate q along +z of the chassis (q > 0: caster pushed up). The spring
+        // force on the caster, k (q0 - q) - c q', is the preload downwards at q = 0.
+        let k = ch.caster_stiffness;
+        let caster_joint = |p: Vector| {
+            PrismaticJointBuilder::new(Vector::Z)
+                .local_anchor1(p)
+                .local_anchor2(Vector::ZERO)
+                .contacts_enabled(false)
+                .limits([-CASTER_TRAVEL as Real, CASTER_TRAVEL as Real])
+                .motor_model(MotorModel::ForceBased)
+                .motor_position(
+                    (-ch.caster_preload / k) as Real,
+                    k as Real,
+                    ch.caster_damping as Real,
+                )
+        };
+        let joints = match kind {
+            WheelJoints::Impulse => {
+                let h = [
+                    world.insert_impulse_joint(chassis, wheels[0], wheel_joint(hubs[0])),
+                    world.insert_impulse_joint(chassis, wheels[1], wheel_joint(hubs[1])),
+                ];
+                for &(body, p) in &slides {
+                    world.insert_impulse_joint(chassis, body, caster_joint(p));
+                }
+                Joints::Impulse(h)
+            }
+            WheelJoints::Multibody => {
+                let refused = || {
+                    PlantError::Unavailable(
+                        "rapier".into(),
+                        "rapier refused a multibody joint of the robot".into(),
+                    )
+                };
+                let right = world
+                    .insert_multibody_joint(chassis, wheels[0], wheel_joint(hubs[0]))
+                    .ok_or_else(refused)?;
+                let left = world
+                    .insert_multibody_joint(chassis, wheels[1], wheel_joint(hubs[1]))
+                    .ok_or_else(refused)?;
+                for &(body, p) in &slides {
+                    world
+                        .insert_multibody_joint(chassis, body, caster_joint(p))
+                        .ok_or_else(refused)?;
+                }
+                // rapier gives every free angular coordinate of a multibody a default
+                // damping of 0.1 N m s/rad: a drag of 1 N m at 10 rad/s on each wheel, and
+                // on the chassis' yaw. Nothing here needs it.
+                if let Some((mb, _)) = world.multibody_joints.get_mut(right) {
+                    mb.damping_mut().fill(0.0);
+                }
+                Joints::Multibody([right, left])
+            }
+        };
+
+        let hook = ContactHook {
+            floor: sc.floor.clone(),
+            origin: [start.x, start.y],
+            wheels: tyres,
+            radius: r as Real,
+            applied: [AtomicU32::new(0), AtomicU32::new(0)],
+        };
+        hook.clear();
+        let mut plant = Self {
+            world,
+            hook,
+            chassis,
+            wheels,
+            bodies,
+            floor,
+            casters,
+            joints,
+            r,
+            b,
+            start_rolling: m.start_rolling,
+            stepped: false,
+            cpr: m.encoder_cpr,
+            tau: m.time_constant,
+            gain: m.gain as Real,
+            stall: m.stall_torque as Real,
+            dt: sc.plant.dt,
+            target: [0.0; 2],
+            lagged: [0.0; 2],
+            wheel_angle: [0.0; 2],
+            odo: Odometry::new(start, [0, 0], r, m.encoder_cpr, b),
+            state: PlantState::default(),
+        };
+        plant.measure(0.0);
+        Ok(plant)
+    }
+
+    /// Normal forces of the floor on the wheels (right, left) and on all casters together
+    /// during the last step, N.
+    pub fn normal_loads(&self) -> ([f64; 2], f64) {
+        let np = &self.world.narrow_phase;
+        let force = |c: ColliderHandle| {
+            np.contact_pair(self.floor, c)
+                .map_or(0.0, |p| f64::from(p.total_impulse().z).abs() / self.dt)
+        };
+        (
+            [force(self.hook.wheels[0]), force(self.hook.wheels[1])],
+            self.casters.iter().map(|&c| force(c)).sum(),
+        )
+    }
+
+    /// Total mass of the robot: chassis, wheels and casters, kg.
+    pub fn total_mass(&self) -> f64 {
+        self.bodies
+            .iter()
+            .map(|&h| f64::from(self.world.bodies[h].mass()))
+            .sum()
+    }
+
+    /// Sets every body's velocity to rolling without slip at wheel speeds (right, left),
+    /// rad/s: the robot centre at v = r (wr + wl) / 2 along x_R, yaw rate
+    /// w = r (wr - wl) / (2 b).
+    fn set_rolling(&mut self, right: f64, left: f64) {
+        let v = (self.r * 0.5 * (right + left)) as Real;
+        let w = (self.r * (right - left) / (2.0 * self.b)) as Real;
+        let c = &self.world.bodies[self.chassis];
+        let centre = c.translation();
+        let fwd = c.rotation() * Vector::X;
+        let axle = c.rotation() * Vector::Y;
+        let omega = Vector::new(0.0, 0.0, w);
+        let vel_at = |p: Vector| fwd * v + omega.cross(p - centre);
+        let spins = [right as Real, left as Real];
+        for (k, &h) in self.bodies.iter().enumerate() {
+            let rb = &mut self.world.bodies[h];
+            let lin = vel_at(rb.center_of_mass());
+            let ang = match k {
+                1 | 2 => omega + axle * spins[k - 1],
+                _ => omega,
+            };
+            rb.set_linvel(lin, true);
+            rb.set_angvel(ang, true);
+        }
+        if let Joints::Multibody(h) = &self.joints {
+            // Generalised velocities: the root's centre-of-mass velocity and angular
+            // velocity (world frame), then one coordinate per joint degree of freedom.
+            let lin = vel_at(self.world.bodies[self.chassis].center_of_mass());
+            if let Some((mb, _)) = self.world.multibody_joints.get_mut(h[0]) {
+                let mut gv = mb.generalized_velocity_mut();
+                gv.fill(0.0);
+                for j in 0..3 {
+                    gv[j] = lin[j];
+                    gv[3 + j] = omega[j];
+                }
+            }
+            for i in 0..2 {
+                if let Some((mb, link)) = self.world.multibody_joints.get_mut(h[i]) {
+                    if let Some(id) = mb.link(link).map(|l| l.assembly_id()) {
+                        mb.generalized_velocity_mut()[id] = spins[i];
+                    }
+                }
+            }
+        }
+    }
+
+    /// Sets both wheel servos to hold `speed` (right, left), rad/s, during the next step.
+    fn set_servos(&mut self, speed: [f64; 2]) {
+        for i in 0..2 {
+            let data = match &self.joints {
+                Joints::Impulse(h) => self
+                    .world
+                    .impulse_joints
+                    .get_mut(h[i], false)
+                    .map(|j| &mut j.data),
+                Joints::Multibody(h) => self
+                    .world
+                    .multibody_joints
+                    .get_mut(h[i])
+                    .and_then(|(mb, link)| mb.link_mut(link))
+                    .map(|l| &mut l.joint.data),
+            };
+            if let Some(d) = data {
+                d.set_motor_velocity(JointAxis::AngX, speed[i] as Real, self.gain);
+                d.set_motor_max_force(JointAxis::AngX, self.stall);
+            }
+        }
+    }
+
+    /// Shifts every robot body back over the physics origin once the robot centre is more
+    /// than [`RECENTER_DISTANCE`] away from it.
+    fn recenter(&mut self) {
+        let p = self.world.bodies[self.chassis].translation();
+        if f64::from(p.x).hypot(f64::from(p.y)) < RECENTER_DISTANCE {
+            return;
+        }
+        let shift = Vector::new(-p.x, -p.y, 0.0);
+        for &h in &self.bodies {
+            let rb = &mut self.world.bodies[h];
+            let mut pose = *rb.position();
+            pose.translation += shift;
+            rb.set_position(pose, false);
+        }
+        // A multibody reads its root pose from the root body at the next step.
+        self.hook.origin[0] += f64::from(p.x);
+        self.hook.origin[1] += f64::from(p.y);
+    }
+
+    /// Fills the state from the bodies after a step of `dt` s (0 at construction).
+    fn measure(&mut self, dt: f64) {
+        let origin = self.hook.origin;
+        let bodies = &self.world.bodies;
+        let c = &bodies[self.chassis];
+        let fwd = c.rotation() * Vector::X;
+        let axle = c.rotation() * Vector::Y;
+        let centre = c.translation();
+        let w_chassis = c.angvel();
+        let mut speed = [0.0; 2];
+        let mut slip = [0.0; 2];
+        let mut lat = [0.0; 2];
+        let mut mu = [0.0; 2];
+        for i in 0..2 {
+            let wb = &bodies[self.wheels[i]];
+            let a = wb.rotation() * Vector::Y;
+            // Spin relative to the chassis (what the motor and the encoder see).
+            speed[i] = f64::from((wb.angvel() - w_chassis).dot(axle));
+            self.wheel_angle[i] += speed[i] * dt;
+            // Rolling on the floor: absolute spin about the axle against the hub's speed
+            // along the rolling direction; lateral slip along the horizontal axle.
+            let rim = self.r * f64::from(wb.angvel().dot(a));
+            let v_hub = wb.linvel();
+            slip[i] = slip_ratio(
+                rim,
+                f64::from(v_hub.dot(horizontal_unit(a.cross(Vector::Z)))),
+            );
+            lat[i] = f64::from(v_hub.dot(horizontal_unit(a)));
+            let hub = wb.translation();
+            mu[i] = self.hook.applied(i).unwrap_or_else(|| {
+                self.hook
+                    .floor
+                    .mu_at([f64::from(hub.x) + origin[0], f64::from(hub.y) + origin[1]])
+            });
+        }
+        let st = &mut self.state;
+        st.t += dt;
+        st.pose = Pose::new(
+            f64::from(centre.x) + origin[0],
+            f64::from(centre.y) + origin[1],
+            wrap_angle(f64::from(fwd.y).atan2(f64::from(fwd.x))),
+        );
+        st.v = f64::from(c.velocity_at_point(centre).dot(horizontal_unit(fwd)));
+        st.w = f64::from(w_chassis.z);
+        st.wheel_speed = speed;
+        st.encoder = [
+            encoder_count(self.wheel_angle[0], self.cpr),
+            encoder_count(self.wheel_angle[1], self.cpr),
+        ];
+        st.slip = slip;
+        st.lateral_slip = lat;
+        st.mu = mu;
+        if dt == 0.0 {
+            st.odometry = self.odo.pose();
+        }
+    }
+
+    fn one_step(&mut self, dt: f64) -> Result<(), PlantError> {
+        if dt != self.dt {
+            self.world.integration_parameters.dt = dt as Real;
+            self.dt = dt;
+        }
+        // First-order lag of the targets, exact for a target held over the step: the servo
+        // holds the lag's mean over the step (its end value would lead by half a step).
+        let mut servo = self.target;
+        if self.tau > 0.0 {
+            let decay = (-dt / self.tau).exp();
+            let mean = self.tau / dt * (1.0 - decay);
+            for i in 0..2 {
+                let u = self.target[i];
+                servo[i] = u + (self.lagged[i] - u) * mean;
+                self.lagged[i] = u + (self.lagged[i] - u) * decay;
+            }
+        } else {
+            self.lagged = self.target;
+        }
+        self.stepped = true;
+        self.set_servos(servo);
+        self.recenter();
+        self.hook.clear();
+        self.world.step_with_events(&self.hook, &());
+        self.measure(dt);
+        let p = self.state.pose;
+        if !self.world.quarantine().bodies().is_empty()
+            || !(p.x.is_finite() && p.y.is_finite() && p.theta.is_finite())
+        {
+            return Err(PlantError::Diverged { t: self.state.t });
+        }
+        Ok(())
+    }
+}
+
+/// The horizontal part of `v`, normalised (zero if `v` is vertical).
+fn horizontal_unit(v: Vector) -> Vector {
+    Vector::new(v.x, v.y, 0.0).normalize_or_zero()
+}
+
+impl Plant for RapierPlant {
+    fn set_wheel_targets(&mut self, right: f64, left: f64) {
+        self.target = [right, left];
+        if self.start_rolling && !self.stepped {
+            self.lagged = self.target;
+            self.set_rolling(right, left);
+        }
+    }
+
+    fn step(&mut self, dt: f64) -> Result<(), PlantError> {
+        self.step_many(dt, 1)
+    }
+
+    fn step_many(&mut self, dt: f64, n: u64) -> Result<(), PlantError> {
+        for _ in 0..n {
+            self.one_step(dt)?;
+        }
+        // Encoders are read and odometry integrated once per hold, like the kinematic plant.
+        self.state.odometry = self.odo.update(self.state.encoder);
+        Ok(())
+    }
+
+    fn state(&self) -> &PlantState {
+        &self.state
+    }
+}
