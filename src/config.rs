@@ -993,6 +993,30 @@ mod tests {
     }
 
     #[test]
+    fn rapier_chassis_keys_are_validated() {
+        let bad = |sets: &[&str], key: &str| {
+            let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+            let e = Scenario::parse("", "t.toml", &sets)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(&format!("key `{key}`")), "{sets:?}: {e}");
+        };
+        bad(&["chassis.casters=1"], "chassis.com_x");
+        bad(&["chassis.com_x=0.4"], "chassis.com_x");
+        bad(&["chassis.wheel_width=0.1"], "chassis.wheel_width");
+        bad(&["chassis.caster_radius=0.3"], "chassis.caster_radius");
+        bad(&["chassis.caster_preload=50"], "chassis.caster_preload");
+        bad(&["chassis.caster_stiffness=0"], "chassis.caster_stiffness");
+        bad(&["chassis.caster_damping=-1"], "chassis.caster_damping");
+        let ok = Scenario::parse(
+            "",
+            "t.toml",
+            &["chassis.casters=1".into(), "chassis.com_x=-0.05".into()],
+        );
+        assert!(ok.is_ok(), "{ok:?}");
+    }
+
+    #[test]
     fn zone_membership_and_mu() {
         let mut f = Floor::default();
         f.zones.push(Zone {

@@ -453,9 +453,24 @@ impl RapierPlant {
     /// during the last step, N.
     pub fn normal_loads(&self) -> ([f64; 2], f64) {
         let np = &self.world.narrow_phase;
+        // Only the points the solver used: the hook drops all but one of a tyre's, and a
+        // dropped point keeps the impulse it had when it was last solved.
         let force = |c: ColliderHandle| {
-            np.contact_pair(self.floor, c)
-                .map_or(0.0, |p| f64::from(p.total_impulse().z).abs() / self.dt)
+            np.contact_pair(self.floor, c).map_or(0.0, |pair| {
+                let impulse: Real = pair
+                    .solver_manifolds()
+                    .iter()
+                    .map(|m| {
+                        let used = m.data.solver_contacts.iter();
+                        let sum: Real = used
+                            .filter_map(|sc| m.points.get(sc.contact_indices()[0] as usize))
+                            .map(|p| p.data.impulse)
+                            .sum();
+                        sum * m.data.normal.z.abs()
+                    })
+                    .sum();
+                f64::from(impulse) / self.dt
+            })
         };
         (
             [force(self.hook.wheels[0]), force(self.hook.wheels[1])],
