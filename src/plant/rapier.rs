@@ -641,10 +641,9 @@ impl RapierPlant {
         if self.tau > 0.0 {
             let decay = (-dt / self.tau).exp();
             let mean = self.tau / dt * (1.0 - decay);
-            for i in 0..2 {
-                let u = self.target[i];
-                servo[i] = u + (self.lagged[i] - u) * mean;
-                self.lagged[i] = u + (self.lagged[i] - u) * decay;
+            for ((s, y), &u) in servo.iter_mut().zip(&mut self.lagged).zip(&self.target) {
+                *s = u + (*y - u) * mean;
+                *y = u + (*y - u) * decay;
             }
         } else {
             self.lagged = self.target;
@@ -656,9 +655,8 @@ impl RapierPlant {
         self.world.step_with_events(&self.hook, &());
         self.measure(dt);
         let p = self.state.pose;
-        if !self.world.quarantine().bodies().is_empty()
-            || !(p.x.is_finite() && p.y.is_finite() && p.theta.is_finite())
-        {
+        let finite = p.x.is_finite() && p.y.is_finite() && p.theta.is_finite();
+        if !finite || !self.world.quarantine().bodies().is_empty() {
             return Err(PlantError::Diverged { t: self.state.t });
         }
         Ok(())
