@@ -30,15 +30,15 @@
 //! Both are built (see [`WheelJoints`]) and compared by `tests/plant_rapier.rs` and
 //! `benches/plant.rs`. With the contact handling below (rolling radius pinned to r, one
 //! contact point per tyre), impulse joints track as well as or better than multibody joints
-//! and run 2 to 3 times faster. Measured at dt = 1 ms, mu = 0.8, targets (20, 10) rad/s:
-//! ground speed error 0.0003 % (impulse) vs 0.006 % (multibody); spin in place
-//! yaw-rate error 0.0002 % vs 0.0007 %; paper-fig5 open-loop replay, change when halving
-//! dt from 1/1200 s: 0.2 mm vs 2.1 mm over 20 s; about 55,000 vs 20,000 steps per second.
-//! An impulse joint does let the light wheel sink about 1.4 mm into the floor under the
-//! robot's weight (soft contact of a 0.5 kg body carrying 100 N; like a stiff tyre's
-//! deflection), which no longer matters since the rolling radius is fixed by the contact
-//! hook. Without that hook multibody joints were better (0.08 % vs 0.73 % speed error: the
-//! sinking wheel rolled on a shorter radius), which is what an earlier trial saw.
+//! and run three times faster. Measured at dt = 1 ms on mu = 0.8: ground speed at targets
+//! (20, 10) rad/s off by 0.0003 % (impulse) vs 0.006 % (multibody); spin-in-place yaw rate
+//! off by 0.0002 % vs 0.0007 %; paper-fig5's commands replayed open loop from a rolling
+//! start move by 0.16 mm vs 2.1 mm over 20 s when dt is halved from 1/1200 s; 80,000 vs
+//! 25,000 steps per second on a 2-core machine. An impulse joint lets the light wheel sink
+//! about 1.4 mm into the floor under the robot's weight (the soft contact of a 0.5 kg body
+//! carrying 100 N, like a stiff tyre's deflection); since the hook fixes the rolling radius,
+//! that no longer matters. Without the hook multibody joints were better (0.08 % vs 0.73 %
+//! speed error: the sinking wheel rolled on a shorter radius).
 //!
 //! # Motors
 //! A velocity servo per wheel: torque = `motors.gain` * (target - speed), capped at
@@ -53,7 +53,8 @@
 //! wheel-floor manifold:
 //! - it merges the manifold into one contact: the tyre's profile core has a tiny width, and
 //!   two contact points 0.2 mm apart make a nearly singular twist constraint that chatters at
-//!   high friction (yaw-rate noise of 7 % at mu = 10 before, none after);
+//!   high friction (yaw-rate noise of 0.07 rad/s on 0.64 rad/s at mu = 10 with two points,
+//!   none with one);
 //! - it puts the contact's lever point exactly r below the hub: the solver takes lever arms
 //!   from the midpoint of the two anchors, half the soft-contact penetration inside the tyre,
 //!   so the wheel would roll on a radius that depends on load and time step (0.08 % short);
