@@ -182,7 +182,8 @@ fn low_friction_step_slips_with_acceleration_mu_g() {
         "logged slip and ground-truth slip differ by {max_slip_error}"
     );
     println!(
-        "mu = 0.05: a = {a:.4} m/s^2, mu N / M = {a_want:.4}, mu g = {:.4}, min slip {min_slip:.3}",
+        "mu = 0.05: a = {a:.4} m/s^2, mu N / M = {a_want:.4}, mu g = {:.4}, min slip \
+         {min_slip:.3}, logged vs ground-truth slip {max_slip_error:.1e}",
         mu * G
     );
 }
