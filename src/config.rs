@@ -83,7 +83,7 @@ pub enum ConfigError {
         msg: String,
     },
     /// A built-in scenario name that does not exist.
-    #[error("no built-in scenario named `{0}` (built-in: paper-fig5, paper-fig9, paper-fig10, paper-fig11, paper-inside, paper-far)")]
+    #[error("no built-in scenario named `{0}` (built-in: paper-fig5, paper-fig9, paper-fig10, paper-fig11, paper-inside, paper-far, slip-patch, low-friction)")]
     UnknownBuiltin(String),
 }
 

@@ -106,6 +106,7 @@ pub fn summarize(sim: &Simulation, rows: &[LogRow], wall_time: f64) -> Summary {
         time_clamped: m.time_clamped,
         max_slip: m.max_slip,
         time_slipping: m.time_slipping,
+        max_lateral_slip: m.max_lateral_slip,
         estimate_modes: m.modes,
         warnings,
         adapter: sim.sensing().adapter(),

@@ -10,6 +10,7 @@ fn run_to(sc: &Scenario, dir: &Path) -> RunReport {
     let opts = RunOptions {
         out_dir: Some(dir.to_path_buf()),
         plots: false,
+        video: None,
     };
     run(sc, &opts, |_| {}).expect("run")
 }
@@ -46,10 +47,15 @@ fn paper_fig5_on_rapier_stays_within_3cm_of_kinematic() {
     // 23 m/s^2 before this chassis rears up on its rear caster) puts the robot centimetres
     // behind; the controller then amplifies that about 12-fold (36 cm after 20 s from rest).
     let dir = tempfile::tempdir().unwrap();
-    let kin = Scenario::builtin("paper-fig5", &[]).unwrap();
+    let kin = Scenario::builtin(
+        "paper-fig5",
+        &["plant.model=kinematic".into(), "sensors.model=truth".into()],
+    )
+    .unwrap();
     let rap = Scenario::builtin(
         "paper-fig5",
         &[
+            "sensors.model=truth".into(),
             "plant.model=rapier".into(),
             "floor.mu=1.0".into(),
             "motors.start_rolling=true".into(),
@@ -102,6 +108,7 @@ fn slip_patch_scenario_slides_only_on_the_patch() {
         &RunOptions {
             out_dir: None,
             plots: false,
+            video: None,
         },
         |_| {},
     )
@@ -135,6 +142,7 @@ fn low_friction_scenario_runs_and_slips_at_the_start() {
         &RunOptions {
             out_dir: None,
             plots: false,
+            video: None,
         },
         |_| {},
     )

@@ -351,12 +351,17 @@ fn halving_dt_changes_open_loop_paper_fig5_by_under_1mm() {
     // 0.5 ms: the convergence criterion for the default time step, applied to the
     // plant. (Closed loop, the controller amplifies a plant difference about 12-fold: a
     // 1 mm offset of the start gives 12 mm after 10 s on the kinematic plant itself.)
-    let base = Scenario::builtin("paper-fig5", &[]).unwrap();
+    let base = Scenario::builtin(
+        "paper-fig5",
+        &["plant.model=kinematic".into(), "sensors.model=truth".into()],
+    )
+    .unwrap();
     let k = run(
         &base,
         &RunOptions {
             out_dir: None,
             plots: false,
+            video: None,
         },
         |_| {},
     )

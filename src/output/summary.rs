@@ -57,6 +57,8 @@ pub struct Summary {
     pub max_slip: f64,
     /// Simulated time with |slip| > 0.05 on either wheel, s.
     pub time_slipping: f64,
+    /// Max lateral slip speed of either wheel, m/s (sideways sliding, e.g. on a patch).
+    pub max_lateral_slip: f64,
     /// Control ticks per estimator mode, `(mode, count)` in first-use order.
     pub estimate_modes: Vec<(String, usize)>,
     /// Warnings raised during the run (e.g. Assumption 1 not holding at t = 0).
@@ -96,6 +98,8 @@ pub struct Metrics {
     pub max_slip: f64,
     /// Time slipping, s.
     pub time_slipping: f64,
+    /// Max lateral slip speed, m/s.
+    pub max_lateral_slip: f64,
     /// Ticks per mode.
     pub modes: Vec<(String, usize)>,
 }
@@ -132,6 +136,10 @@ impl Metrics {
             if slip > SLIP_THRESHOLD {
                 m.time_slipping += period;
             }
+            m.max_lateral_slip = m
+                .max_lateral_slip
+                .max(r.lat_slip[0].abs())
+                .max(r.lat_slip[1].abs());
             match m.modes.iter_mut().find(|(k, _)| k == r.estimate_mode) {
                 Some((_, c)) => *c += 1,
                 None => m.modes.push((r.estimate_mode.to_string(), 1)),

@@ -208,6 +208,7 @@ mod tests {
             odometry: pose,
             ..PlantState::default()
         };
+        sc.estimator.fit = crate::config::CircleFit::Paper;
         sc.estimator.chord_correction = false;
         let raw = GeometricSensing::new(&sc).sense(0.0, &st).unwrap();
         sc.estimator.chord_correction = true;
