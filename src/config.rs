@@ -42,6 +42,14 @@ pub const BUILTIN_SCENARIOS: &[(&str, &str)] = &[
         "paper-far",
         include_str!("../assets/scenarios/paper-far.toml"),
     ),
+    (
+        "slip-patch",
+        include_str!("../assets/scenarios/slip-patch.toml"),
+    ),
+    (
+        "low-friction",
+        include_str!("../assets/scenarios/low-friction.toml"),
+    ),
 ];
 
 /// Everything wrong with a scenario, reported to the user as one line.
