@@ -20,11 +20,7 @@ fn kinematic_loop(c: &mut Criterion) {
             ],
         )
         .expect("built-in scenario");
-        let opts = RunOptions {
-            out_dir: None,
-            plots: false,
-            video: None,
-        };
+        let opts = RunOptions::in_memory();
         g.bench_function(format!("kinematic_{sensors}"), |b| {
             b.iter(|| run(&sc, &opts, |_| {}).expect("run"))
         });

@@ -235,6 +235,18 @@ impl Estimator {
         }
     }
 
+    /// The estimator a scenario configures (rig, R, `[estimator]`), knowing the circle
+    /// centre in {G} at the start (Assumption 1's known start pose).
+    pub fn of(sc: &crate::config::Scenario) -> Self {
+        Self::new(
+            SensorRig::of(sc),
+            sc.track.radius,
+            sc.estimator.chord_correction,
+            Some(sc.track.center),
+        )
+        .with_known_radius_fit(sc.estimator.fit == crate::config::CircleFit::KnownRadius)
+    }
+
     /// Refines each fit by least squares with the radius fixed (see
     /// [`crate::config::CircleFit::KnownRadius`]).
     pub fn with_known_radius_fit(mut self, on: bool) -> Self {

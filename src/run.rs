@@ -42,6 +42,17 @@ pub struct RunOptions {
     pub video: Option<VideoFormat>,
 }
 
+impl RunOptions {
+    /// Everything in memory: no folder, no plots, no video (tests, benchmarks, sweeps).
+    pub fn in_memory() -> Self {
+        Self {
+            out_dir: None,
+            plots: false,
+            video: None,
+        }
+    }
+}
+
 impl Default for RunOptions {
     fn default() -> Self {
         Self {

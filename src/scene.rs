@@ -140,33 +140,14 @@ impl Scene {
             let (_, f) = self.faults.iter().nth(i).expect("index from iter");
             match f.kind {
                 FaultKind::LineGap { at_deg, length } => {
-                    let (a0, a1) = arc(at_deg, length, c.radius);
-                    // Cover the line and its anti-aliased edge.
-                    img.paint_ring_arc(
-                        c.center,
-                        c.radius,
-                        c.line_width + 2.0 * FLOOR_TEXEL_M,
-                        a0,
-                        a1,
-                        self.floor_rgb,
-                        1.0,
-                    );
+                    erase_arc(&mut img, &c, at_deg, length, self.floor_rgb);
                 }
                 FaultKind::LineFade {
                     at_deg,
                     length,
                     contrast,
                 } => {
-                    let (a0, a1) = arc(at_deg, length, c.radius);
-                    img.paint_ring_arc(
-                        c.center,
-                        c.radius,
-                        c.line_width + 2.0 * FLOOR_TEXEL_M,
-                        a0,
-                        a1,
-                        self.floor_rgb,
-                        1.0,
-                    );
+                    let (a0, a1) = erase_arc(&mut img, &c, at_deg, length, self.floor_rgb);
                     img.paint_ring_arc(
                         c.center,
                         c.radius,
@@ -287,6 +268,28 @@ impl Scene {
         };
         self.renderer.render_overview(&self.overview, &robot)
     }
+}
+
+/// Paints the floor colour over the line (and its anti-aliased edge) along the arc of
+/// `length` m centred at `at_deg`; returns the arc's (start, end) angles, rad.
+fn erase_arc(
+    img: &mut FloorImage,
+    c: &Circle,
+    at_deg: f64,
+    length: f64,
+    floor: [u8; 3],
+) -> (f64, f64) {
+    let (a0, a1) = arc(at_deg, length, c.radius);
+    img.paint_ring_arc(
+        c.center,
+        c.radius,
+        c.line_width + 2.0 * FLOOR_TEXEL_M,
+        a0,
+        a1,
+        floor,
+        1.0,
+    );
+    (a0, a1)
 }
 
 /// The arc of `length` m centred at `at_deg` on a circle of radius `r`: (start, end), rad.

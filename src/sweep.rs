@@ -528,11 +528,7 @@ pub fn run_one(sweep: &Sweep, index: usize) -> RunRow {
         Ok(sc) => sc,
         Err(e) => return error_row(e.to_string()),
     };
-    let opts = RunOptions {
-        out_dir: None,
-        plots: false,
-        video: None,
-    };
+    let opts = RunOptions::in_memory();
     match run(&sc, &opts, |_| {}) {
         Ok(r) => {
             let s = r.summary;

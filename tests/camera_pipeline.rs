@@ -9,11 +9,7 @@ use pixytrack::track::{Pose, SensorRig};
 use pixytrack::vision::{calib, Extractor, WorkingImage};
 
 fn opts() -> RunOptions {
-    RunOptions {
-        out_dir: None,
-        plots: false,
-        video: None,
-    }
+    RunOptions::in_memory()
 }
 
 fn run_with(name: &str, sets: &[&str]) -> RunReport {

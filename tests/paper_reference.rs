@@ -32,16 +32,7 @@ fn figures(name: &str, sensors: &str, duration: f64) -> BTreeMap<String, f64> {
         format!("duration={duration}"),
     ];
     let sc = Scenario::builtin(name, &sets).unwrap();
-    let r = run(
-        &sc,
-        &RunOptions {
-            out_dir: None,
-            plots: false,
-            video: None,
-        },
-        |_| {},
-    )
-    .unwrap();
+    let r = run(&sc, &RunOptions::in_memory(), |_| {}).unwrap();
     let s = r.summary;
     assert_eq!(s.outcome, "ok", "{name} {sensors}");
     assert_eq!(s.ticks as f64, (duration * 60.0).round() + 1.0);

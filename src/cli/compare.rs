@@ -47,11 +47,7 @@ pub fn execute(a: &CompareArgs) -> anyhow::Result<ExitCode> {
             sets.push(format!("plant.model={plant}"));
             sets.push(format!("sensors.model={sensing}"));
             let sc = super::load_scenario(a.scenario.as_deref(), &sets)?;
-            let opts = RunOptions {
-                out_dir: None,
-                plots: false,
-                video: None,
-            };
+            let opts = RunOptions::in_memory();
             match run(&sc, &opts, |_| {}) {
                 Ok(r) => {
                     let s = &r.summary;

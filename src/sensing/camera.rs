@@ -52,13 +52,7 @@ impl CameraSensing {
             scene,
             rig,
             extractors: std::array::from_fn(|_| Extractor::new(sc.sensors.pixy.clone())),
-            estimator: Estimator::new(
-                rig,
-                sc.track.radius,
-                sc.estimator.chord_correction,
-                Some(sc.track.center),
-            )
-            .with_known_radius_fit(sc.estimator.fit == crate::config::CircleFit::KnownRadius),
+            estimator: Estimator::of(sc),
             faults: FaultSet::new(sc),
             frame: 0,
             last: None,

@@ -33,13 +33,7 @@ impl GeometricSensing {
             center: sc.track.center,
             radius: sc.track.radius,
             min_len: sc.track.line_width,
-            estimator: Estimator::new(
-                rig,
-                sc.track.radius,
-                sc.estimator.chord_correction,
-                Some(sc.track.center),
-            )
-            .with_known_radius_fit(sc.estimator.fit == crate::config::CircleFit::KnownRadius),
+            estimator: Estimator::of(sc),
             faults: FaultSet::new(sc),
         }
     }
