@@ -50,6 +50,13 @@ fn run_writes_log_summary_and_plots() {
         let img = image::open(out.join("plots").join(format!("{p}.png"))).unwrap();
         assert!(img.width() >= 500, "{p}");
     }
+    // The default pipeline renders its cameras and writes a video (3 s at 30 fps).
+    assert_eq!(s["sensors"], "camera");
+    assert_eq!(s["plant"], "rapier");
+    assert!(s["adapter"]["name"].is_string(), "{}", s["adapter"]);
+    let mp4 = std::fs::read(out.join("video.mp4")).unwrap();
+    assert_eq!(&mp4[4..8], b"ftyp");
+    assert!(mp4.len() > 10_000);
 }
 
 #[test]
@@ -137,4 +144,154 @@ fn check_accepts_the_shipped_scenarios() {
     let st = bin().args(["check", "paper-far"]).output().unwrap();
     assert!(st.status.success());
     assert!(String::from_utf8_lossy(&st.stdout).contains("paper-far: ok"));
+}
+
+#[test]
+fn render_writes_four_pngs_and_extract_reads_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("frames");
+    let st = bin()
+        .args([
+            "render",
+            "paper-fig5",
+            "--at",
+            "2",
+            "--set",
+            "sensors.model=geometric",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    for (name, w, h) in [
+        ("pixy1", 316, 208),
+        ("pixy2", 316, 208),
+        ("pixy3", 316, 208),
+        ("overview", 640, 480),
+    ] {
+        let img = image::open(out.join(format!("{name}.png"))).unwrap();
+        assert_eq!((img.width(), img.height()), (w, h), "{name}");
+    }
+    // The extractor alone on the rendered view, twice (valid on the second frame).
+    let p = out.join("pixy2.png");
+    let st = bin()
+        .arg("extract")
+        .arg(&p)
+        .arg(&p)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let text = String::from_utf8_lossy(&st.stdout);
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2);
+    assert!(
+        lines[0]["main"].is_null(),
+        "a line seen once is not yet valid"
+    );
+    let m = &lines[1]["main"];
+    for k in ["x0", "y0", "x1", "y1", "index", "flags"] {
+        assert!(m[k].is_u64(), "main.{k} in {m}");
+    }
+    assert!(lines[1]["vectors"]
+        .as_array()
+        .is_some_and(|v| !v.is_empty()));
+    assert!(lines[1]["intersections"].is_array());
+    // Parameters are settable, and wrong keys are refused.
+    let st = bin()
+        .arg("extract")
+        .arg(&p)
+        .args(["--set", "sensors.pixy.edge_threshold=250", "--json"])
+        .output()
+        .unwrap();
+    assert!(st.status.success());
+    let v: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&st.stdout).trim()).unwrap();
+    assert!(
+        v["vectors"].as_array().unwrap().is_empty(),
+        "threshold 250 sees no edge"
+    );
+    let st = bin()
+        .arg("extract")
+        .arg(&p)
+        .args(["--set", "robot.half_track=1"])
+        .output()
+        .unwrap();
+    assert!(!st.status.success());
+    let st = bin()
+        .args(["extract", "/nonexistent.png"])
+        .output()
+        .unwrap();
+    assert!(!st.status.success());
+    assert!(!String::from_utf8_lossy(&st.stderr).contains("panicked"));
+}
+
+#[test]
+fn frames_check_passes_on_the_same_scenario_and_fails_on_a_changed_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let golden = dir.path().join("golden");
+    let base = [
+        "--set",
+        "sensors.model=geometric",
+        "--set",
+        "plant.model=kinematic",
+        "--at",
+        "0,1.5",
+    ];
+    let st = bin()
+        .args(["frames", "update", "paper-fig5", "--golden"])
+        .arg(&golden)
+        .args(base)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    assert!(golden.join("t1.5-pixy2.png").exists() && golden.join("t0-overview.png").exists());
+    let st = bin()
+        .args(["frames", "check", "paper-fig5", "--golden"])
+        .arg(&golden)
+        .args(base)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stdout)
+    );
+    // A deliberately changed scenario (start 1 cm further east) fails with exit code 1.
+    let st = bin()
+        .args(["frames", "check", "paper-fig5", "--golden"])
+        .arg(&golden)
+        .args(base)
+        .args(["--set", "robot.start.x=1.81"])
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(1));
+    assert!(
+        golden.join("t0-pixy1-diff.png").exists() && golden.join("t0-pixy1-actual.png").exists()
+    );
+    // A missing golden fails too.
+    let st = bin()
+        .args(["frames", "check", "paper-fig5", "--golden"])
+        .arg(&golden)
+        .args(base)
+        .args(["--at", "3"])
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(1));
 }
