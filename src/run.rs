@@ -40,6 +40,9 @@ pub struct RunOptions {
     pub plots: bool,
     /// Write `video.mp4` / `video.gif` (needs `out_dir`); `None` = no video.
     pub video: Option<VideoFormat>,
+    /// Set (e.g. by a Ctrl-C handler) to stop the run early: it ends cleanly with outcome
+    /// `interrupted` and writes its summary, plots and the video so far.
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 impl RunOptions {
@@ -49,6 +52,7 @@ impl RunOptions {
             out_dir: None,
             plots: false,
             video: None,
+            stop: None,
         }
     }
 }
@@ -59,6 +63,7 @@ impl Default for RunOptions {
             out_dir: None,
             plots: true,
             video: None,
+            stop: None,
         }
     }
 }
@@ -293,7 +298,17 @@ pub fn run(
     };
     let footprint = crate::track::SensorRig::of(sc).footprint;
     let mut rows = Vec::with_capacity((sc.duration * sc.controller.rate) as usize + 2);
+    let stopped = || {
+        opts.stop
+            .as_ref()
+            .is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed))
+    };
+    let mut interrupted = false;
     while let Some(row) = sim.next_row()? {
+        if stopped() {
+            interrupted = true;
+            break;
+        }
         if let Some(l) = log.as_mut() {
             l.push(&row)?;
         }
@@ -315,7 +330,14 @@ pub fn run(
         None => (0.0, 0),
     };
     let wall = start.elapsed().as_secs_f64();
-    let summary = summarize(&sim, &rows, wall);
+    let mut summary = summarize(&sim, &rows, wall);
+    if interrupted {
+        summary.outcome = "interrupted".to_string();
+        let t = rows.last().map_or(0.0, |r| r.t);
+        summary
+            .warnings
+            .push(format!("the run was interrupted at t = {t:.3} s"));
+    }
     if let Some(d) = &opts.out_dir {
         write_summary(d, &summary)?;
         if opts.plots {

@@ -247,8 +247,7 @@ fn full_pipeline_is_deterministic() {
             &sc,
             &RunOptions {
                 out_dir: Some(out.clone()),
-                plots: false,
-                video: None,
+                ..RunOptions::in_memory()
             },
             |_| {},
         )

@@ -9,8 +9,7 @@ use pixytrack::run::{run, RunOptions, RunReport};
 fn run_to(sc: &Scenario, dir: &Path) -> RunReport {
     let opts = RunOptions {
         out_dir: Some(dir.to_path_buf()),
-        plots: false,
-        video: None,
+        ..RunOptions::in_memory()
     };
     run(sc, &opts, |_| {}).expect("run")
 }

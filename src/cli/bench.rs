@@ -36,6 +36,7 @@ pub fn execute(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         video: a
             .video
             .then_some(pixytrack::output::video::VideoFormat::Mp4),
+        stop: None,
     };
     let mut best: Option<(f64, pixytrack::run::RunReport)> = None;
     for _ in 0..a.repeat.max(1) {

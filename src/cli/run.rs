@@ -101,10 +101,17 @@ pub fn execute(a: &RunArgs) -> anyhow::Result<ExitCode> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(sc.display_name()));
+    // Ctrl-C ends the run cleanly: summary, plots and the video so far are written.
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        let _ = ctrlc::set_handler(move || stop.store(true, std::sync::atomic::Ordering::Relaxed));
+    }
     let opts = RunOptions {
         out_dir: Some(out.clone()),
         plots: !a.no_plots,
         video,
+        stop: Some(stop),
     };
     let mut progress = Progress::new(sc.duration, !a.quiet);
     let report = run(&sc, &opts, |row| progress.set(row.t))
@@ -139,6 +146,10 @@ pub fn execute(a: &RunArgs) -> anyhow::Result<ExitCode> {
             );
         }
         println!("outputs in {}", out.display());
+    }
+    if s.outcome == "interrupted" {
+        // The conventional status of a process stopped by SIGINT.
+        return Ok(ExitCode::from(130));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -24,7 +24,7 @@ pub struct Summary {
     pub plant: String,
     /// Sensor model.
     pub sensors: String,
-    /// How the run ended: ok, lost, left_floor, diverged.
+    /// How the run ended: ok, lost, left_floor, diverged, interrupted.
     pub outcome: String,
     /// First time after which |e1_true|, |e2_true| < 0.02 m and |e3_true| < 0.02 rad hold
     /// until the end, s; `null` if never.
