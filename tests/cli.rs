@@ -295,3 +295,31 @@ fn frames_check_passes_on_the_same_scenario_and_fails_on_a_changed_one() {
         .unwrap();
     assert_eq!(st.status.code(), Some(1));
 }
+
+/// `cargo run --release` with no arguments: the built-in paper-fig5 with the full pipeline,
+/// every output in out/paper-fig5/ of the current folder.
+#[test]
+fn no_arguments_runs_paper_fig5_with_every_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let st = bin().current_dir(dir.path()).output().unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let out = dir.path().join("out/paper-fig5");
+    for f in [
+        "log.csv",
+        "summary.json",
+        "video.mp4",
+        "plots/trajectory.png",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["outcome"], "ok");
+    assert_eq!(s["ticks"], 1201);
+    // The full pipeline ends as close to the circle as the paper's model does (3.1 cm).
+    assert!(s["final_radius_error"].as_f64().unwrap() < 0.045, "{s}");
+}

@@ -11,7 +11,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use pixytrack::run::{run, RunOptions};
 
 /// Arguments of `run`.
-#[derive(Debug, Args, Default)]
+#[derive(Debug, Args)]
 pub struct RunArgs {
     /// Scenario file (TOML) or built-in name; default: the built-in paper-fig5.
     pub scenario: Option<String>,
@@ -36,6 +36,22 @@ pub struct RunArgs {
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+impl Default for RunArgs {
+    /// What `pixytrack` with no subcommand runs: the built-in paper-fig5 with every output.
+    fn default() -> Self {
+        Self {
+            scenario: None,
+            out: None,
+            set: Vec::new(),
+            no_plots: false,
+            no_video: false,
+            video_format: "mp4".to_string(),
+            adapter: None,
+            quiet: false,
+        }
+    }
 }
 
 /// A progress bar that appears only on a terminal and only once a run has taken a second.
