@@ -149,8 +149,11 @@ pub fn write_summary(dir: &Path, s: &Summary) -> Result<(), OutputError> {
     std::fs::write(&path, text).map_err(|e| OutputError::io(&path, e))
 }
 
-/// The video of a run: overview with the three Pixy2 views inset, at `render.video_fps`
-/// of simulated time.
+/// Height of the strip under the overview that holds the three camera views, px.
+pub const INSET_STRIP_PX: u32 = 170;
+
+/// The video of a run: the overview with the three Pixy2 views in a strip under it, at
+/// `render.video_fps` of simulated time.
 struct Video {
     writer: VideoWriter,
     scene: SharedScene,
@@ -172,7 +175,7 @@ impl Video {
         };
         let [w, h] = sc.render.overview_resolution;
         let fps = sc.render.video_fps;
-        let writer = VideoWriter::create(path, fmt, w, h, fps as u32)?;
+        let writer = VideoWriter::create(path, fmt, w, h + INSET_STRIP_PX, fps as u32)?;
         Ok(Self {
             writer,
             scene,
@@ -214,11 +217,18 @@ impl Video {
         };
         let overview = scene.render_overview(&pose, row.t)?;
         drop(scene);
+        // The camera insets go in a strip under the overview, so they never hide the robot.
+        let mut canvas = image::RgbaImage::from_pixel(
+            overview.width(),
+            overview.height() + INSET_STRIP_PX,
+            image::Rgba([40, 40, 44, 255]),
+        );
+        image::imageops::replace(&mut canvas, &overview, 0, 0);
         let caption = format!(
             "t {:.2} s  e1 {:+.3} m  e2 {:+.3} m  e3 {:+.3} rad  v {:.2} m/s  w {:.2} rad/s  [{}]",
             row.t, row.e[0], row.e[1], row.e[2], row.v, row.w, row.estimate_mode
         );
-        let frame = compose_frame(&overview, &insets, &overlays, &caption);
+        let frame = compose_frame(&canvas, &insets, &overlays, &caption);
         // One frame per video tick that this control tick reaches (control rate >= fps).
         while row.t + 1e-9 >= self.next as f64 / self.fps {
             self.writer.push(&frame)?;

@@ -124,7 +124,7 @@ impl Layout {
     /// The layout for a `width` x `height` frame (pixels).
     ///
     /// Margin `m = max(2, round(min(width, height) / 60))` (8 px at 640 x 480). The caption font is
-    /// `clamp(height / 30, 8, 32)` px (16 px at 480), in a band `round(1.4 x font)` high at
+    /// `clamp(min(height / 30, width / 40), 8, 32)` px (16 px at 640 x 480), in a band `round(1.4 x font)` high at
     /// the top. The insets are scaled by `s = min((width - 4m) / (3 x 316), 0.34 height / 208,
     /// 1)`, spaced `m` apart, centred horizontally, their bottom edge `m` above the frame's
     /// (1 px borders lie outside the inset rectangles). At 640 x 480 each inset is
@@ -133,7 +133,7 @@ impl Layout {
         let wf = width as f32;
         let hf = height as f32;
         let margin = (wf.min(hf) / 60.0).round().max(2.0);
-        let caption_px = (hf / 30.0).clamp(8.0, 32.0);
+        let caption_px = (hf / 30.0).min(wf / 40.0).clamp(8.0, 32.0);
         let caption_h = (caption_px * 1.4).round().min(hf);
         let label_px = (caption_px * 0.8).max(8.0);
         let label_h = (label_px * 1.3).round();
