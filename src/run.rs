@@ -155,7 +155,9 @@ pub const INSET_STRIP_PX: u32 = 170;
 /// The video of a run: the overview with the three Pixy2 views in a strip under it, at
 /// `render.video_fps` of simulated time.
 struct Video {
-    writer: VideoWriter,
+    /// Frames (with the number of video ticks each covers) to the encoder thread.
+    frames: Option<std::sync::mpsc::SyncSender<Frame>>,
+    encoder: Option<std::thread::JoinHandle<Result<u64, VideoError>>>,
     scene: SharedScene,
     fps: f64,
     next: u64,
@@ -175,9 +177,22 @@ impl Video {
         };
         let [w, h] = sc.render.overview_resolution;
         let fps = sc.render.video_fps;
-        let writer = VideoWriter::create(path, fmt, w, h + INSET_STRIP_PX, fps as u32)?;
+        let mut writer = VideoWriter::create(path, fmt, w, h + INSET_STRIP_PX, fps as u32)?;
+        // Composing and encoding run on their own thread, in order, while the simulation
+        // goes on; a short queue bounds the memory held.
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Frame>(4);
+        let encoder = std::thread::spawn(move || -> Result<u64, VideoError> {
+            for f in rx {
+                let frame = compose_frame(&f.canvas, &f.insets, &f.overlays, &f.caption);
+                for _ in 0..f.repeat {
+                    writer.push(&frame)?;
+                }
+            }
+            Ok(writer.finish()?.frames)
+        });
         Ok(Self {
-            writer,
+            frames: Some(tx),
+            encoder: Some(encoder),
             scene,
             fps,
             next: 0,
@@ -228,15 +243,50 @@ impl Video {
             "t {:.2} s  e1 {:+.3} m  e2 {:+.3} m  e3 {:+.3} rad  v {:.2} m/s  w {:.2} rad/s  [{}]",
             row.t, row.e[0], row.e[1], row.e[2], row.v, row.w, row.estimate_mode
         );
-        let frame = compose_frame(&canvas, &insets, &overlays, &caption);
         // One frame per video tick that this control tick reaches (control rate >= fps).
+        let mut repeat = 0;
         while row.t + 1e-9 >= self.next as f64 / self.fps {
-            self.writer.push(&frame)?;
+            repeat += 1;
             self.next += 1;
+        }
+        let frame = Frame {
+            canvas,
+            insets,
+            overlays,
+            caption,
+            repeat,
+        };
+        if let Some(tx) = &self.frames {
+            if tx.send(frame).is_err() {
+                // The encoder stopped on an error: `finish` reports it.
+                self.frames = None;
+            }
         }
         self.time += t0.elapsed().as_secs_f64();
         Ok(())
     }
+
+    /// Waits for the encoder and closes the file; returns the frames written.
+    fn finish(mut self) -> Result<u64, RunError> {
+        drop(self.frames.take());
+        match self.encoder.take().map(|h| h.join()) {
+            Some(Ok(r)) => Ok(r?),
+            Some(Err(_)) => Err(RunError::Output(OutputError::Plot {
+                path: "video".into(),
+                msg: "the video encoder thread panicked".into(),
+            })),
+            None => Ok(0),
+        }
+    }
+}
+
+/// One video frame on its way to the encoder thread.
+struct Frame {
+    canvas: image::RgbaImage,
+    insets: [image::RgbaImage; 3],
+    overlays: [InsetOverlay; 3],
+    caption: String,
+    repeat: u32,
 }
 
 /// PixyMon-style overlay of an extractor's features.
@@ -333,9 +383,10 @@ pub fn run(
     }
     let (video_time, video_frames) = match video {
         Some(v) => {
+            let t0 = Instant::now();
             let t = v.time;
-            let stats = v.writer.finish()?;
-            (t, stats.frames)
+            let frames = v.finish()?;
+            (t + t0.elapsed().as_secs_f64(), frames)
         }
         None => (0.0, 0),
     };
