@@ -44,6 +44,23 @@ fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// Centre and side (m) of a square view holding the points and the circle (equal axes).
+fn square_view(
+    pts: impl Iterator<Item = [f64; 2]> + Clone,
+    center: [f64; 2],
+    radius: f64,
+) -> (f64, f64, f64) {
+    let axis = |k: usize| {
+        range(
+            pts.clone()
+                .map(move |p| p[k])
+                .chain([center[k] - radius, center[k] + radius]),
+        )
+    };
+    let ((x0, x1), (y0, y1)) = (axis(0), axis(1));
+    ((x0 + x1) / 2.0, (y0 + y1) / 2.0, (x1 - x0).max(y1 - y0))
+}
+
 /// Draws all four figures into `dir` (created if missing).
 pub fn write_all(
     dir: &Path,
@@ -72,19 +89,8 @@ pub fn trajectory(
     register_font();
     let root = BitMapBackend::new(path, (800, 800)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-    let (x0, x1) = range(
-        rows.iter()
-            .flat_map(|r| [r.x, r.x_cam])
-            .chain([center[0] - radius, center[0] + radius]),
-    );
-    let (y0, y1) = range(
-        rows.iter()
-            .flat_map(|r| [r.y, r.y_cam])
-            .chain([center[1] - radius, center[1] + radius]),
-    );
-    // Equal axes: grow the smaller span.
-    let span = (x1 - x0).max(y1 - y0);
-    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let pts = rows.iter().flat_map(|r| [[r.x, r.y], [r.x_cam, r.y_cam]]);
+    let (cx, cy, span) = square_view(pts, center, radius);
     let mut chart = ChartBuilder::on(&root)
         .caption(format!("{title}: trajectory"), ("sans-serif", 24))
         .margin(15)
@@ -274,18 +280,8 @@ pub fn compare(
     let path = dir.join("compare_trajectory.png");
     let root = BitMapBackend::new(&path, (800, 800)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_err(&path, e))?;
-    let (x0, x1) = range(
-        runs.iter()
-            .flat_map(|r| r.1.iter().map(|r| r.x))
-            .chain([center[0] - radius, center[0] + radius]),
-    );
-    let (y0, y1) = range(
-        runs.iter()
-            .flat_map(|r| r.1.iter().map(|r| r.y))
-            .chain([center[1] - radius, center[1] + radius]),
-    );
-    let span = (x1 - x0).max(y1 - y0);
-    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let pts = runs.iter().flat_map(|r| r.1.iter().map(|r| [r.x, r.y]));
+    let (cx, cy, span) = square_view(pts, center, radius);
     let mut chart = ChartBuilder::on(&root)
         .caption(
             format!("{title}: trajectories by fidelity"),

@@ -984,18 +984,7 @@ impl Renderer {
             }
         }
         let layout = target.layout;
-        encoder.copy_texture_to_buffer(
-            target.texture.as_image_copy(),
-            wgpu::TexelCopyBufferInfo {
-                buffer: &target.buffer,
-                layout: layout.buffer_layout(),
-            },
-            wgpu::Extent3d {
-                width: layout.width,
-                height: layout.height,
-                depth_or_array_layers: 1,
-            },
-        );
+        copy_to_readback(&mut encoder, &target.texture, &target.buffer, &layout);
         self.ctx.queue.submit(Some(encoder.finish()));
         let offsets = target.offsets;
         with_mapped(&self.ctx, &target.buffer, layout.buffer_size(), |bytes| {
@@ -1179,18 +1168,7 @@ impl Renderer {
             }
         }
         let layout = target.layout;
-        encoder.copy_texture_to_buffer(
-            target.resolve.as_image_copy(),
-            wgpu::TexelCopyBufferInfo {
-                buffer: &target.buffer,
-                layout: layout.buffer_layout(),
-            },
-            wgpu::Extent3d {
-                width: layout.width,
-                height: layout.height,
-                depth_or_array_layers: 1,
-            },
-        );
+        copy_to_readback(&mut encoder, &target.resolve, &target.buffer, &layout);
         self.ctx.queue.submit(Some(encoder.finish()));
         with_mapped(&self.ctx, &target.buffer, layout.buffer_size(), |bytes| {
             to_image(layout.width, layout.height, layout.unpad(bytes)?)
@@ -1207,3 +1185,25 @@ const _: fn() = || {
     fn is_send<T: Send>() {}
     is_send::<Renderer>();
 };
+
+/// Records the copy of a whole texture into its readback buffer, with the padded row layout
+/// that [`ReadbackLayout`] owns.
+fn copy_to_readback(
+    encoder: &mut wgpu::CommandEncoder,
+    texture: &wgpu::Texture,
+    buffer: &wgpu::Buffer,
+    layout: &ReadbackLayout,
+) {
+    encoder.copy_texture_to_buffer(
+        texture.as_image_copy(),
+        wgpu::TexelCopyBufferInfo {
+            buffer,
+            layout: layout.buffer_layout(),
+        },
+        wgpu::Extent3d {
+            width: layout.width,
+            height: layout.height,
+            depth_or_array_layers: 1,
+        },
+    );
+}
