@@ -351,6 +351,20 @@ pub struct EstimatorConfig {
     /// `known_radius` = then refined by least squares over every segment end (A, B) of the
     /// sensors that see the line, with the radius fixed at R (Table I).
     pub fit: CircleFit,
+    /// Where e3 comes from: `sensor2` = eq (9), the angle of sensor 2's segment (the paper);
+    /// `circle` = the tangent of the estimated circle at the point nearest the robot centre
+    /// (what `truth` reports; used anyway when sensor 2 sees nothing).
+    pub heading: HeadingSource,
+}
+
+/// Source of the heading error e3.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HeadingSource {
+    /// Eq (9) from sensor 2's segment.
+    Sensor2,
+    /// The tangent of the estimated circle at the point nearest the robot centre.
+    Circle,
 }
 
 /// Circle fit of the estimator.
@@ -368,6 +382,7 @@ impl Default for EstimatorConfig {
         Self {
             chord_correction: true,
             fit: CircleFit::KnownRadius,
+            heading: HeadingSource::Sensor2,
         }
     }
 }

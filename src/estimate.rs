@@ -210,6 +210,7 @@ pub struct Estimator {
     radius: f64,
     chord_correction: bool,
     known_radius_fit: bool,
+    heading_from_circle: bool,
     held_center_g: Option<[f64; 2]>,
     last_center_r: [f64; 2],
 }
@@ -230,6 +231,7 @@ impl Estimator {
             radius,
             chord_correction,
             known_radius_fit: false,
+            heading_from_circle: false,
             held_center_g: initial_center_g,
             last_center_r: [0.0, radius],
         }
@@ -245,6 +247,13 @@ impl Estimator {
             Some(sc.track.center),
         )
         .with_known_radius_fit(sc.estimator.fit == crate::config::CircleFit::KnownRadius)
+        .with_heading_from_circle(sc.estimator.heading == crate::config::HeadingSource::Circle)
+    }
+
+    /// Takes e3 from the estimated circle's tangent instead of eq (9).
+    pub fn with_heading_from_circle(mut self, on: bool) -> Self {
+        self.heading_from_circle = on;
+        self
     }
 
     /// Refines each fit by least squares with the radius fixed (see
@@ -314,8 +323,8 @@ impl Estimator {
         self.last_center_r = center_r;
         // Eq (9) from sensor 2 when it sees the line, else the tangent of the estimated circle.
         let e3 = match segs[1] {
-            Some(s) => e_cam(s.a, s.b),
-            None => e3_from_center(center_r),
+            Some(s) if !self.heading_from_circle => e_cam(s.a, s.b),
+            _ => e3_from_center(center_r),
         };
         Estimate {
             e: tracking_errors(center_r, r, e3),
@@ -544,6 +553,33 @@ mod tests {
         let c = circle_through_two([-0.5, 0.0], [0.5, 0.0], 1.0).unwrap();
         assert!(c[0].abs() < 1e-12 && (c[1] - 0.75f64.sqrt()).abs() < 1e-12);
         assert!(circle_through_two([0.0, 0.0], [0.0, 0.0], 1.0).is_none());
+    }
+
+    #[test]
+    fn heading_source_is_selectable() {
+        // Robot 0.2 m outside the circle, rotated 0.3 rad: eq (9) gives the angle of sensor
+        // 2's chord, the circle option the tangent at the nearest point (= the truth).
+        let sc = crate::config::Scenario::default();
+        let geo = crate::sensing::GeometricSensing::new(&sc);
+        let pose = Pose::new(2.0, 0.8, 0.3);
+        let segs = geo.segments(&pose);
+        assert!(segs[1].is_some());
+        let (e_true, _) = true_errors(&pose, [2.0, 2.0], 1.0);
+        let mut paper = Estimator::of(&sc);
+        let mut circ = Estimator::of(&sc).with_heading_from_circle(true);
+        let a = paper.estimate(&segs, &pose);
+        let b = circ.estimate(&segs, &pose);
+        assert!(
+            (b.e[2] - e_true[2]).abs() < 1e-6,
+            "{} vs {}",
+            b.e[2],
+            e_true[2]
+        );
+        assert!(
+            (a.e[2] - e_true[2]).abs() > 0.01,
+            "eq (9) differs off the line"
+        );
+        assert_eq!(a.e[..2], b.e[..2]);
     }
 
     #[test]
