@@ -238,61 +238,49 @@ fn render_writes_four_pngs_and_extract_reads_them() {
     assert!(!String::from_utf8_lossy(&st.stderr).contains("panicked"));
 }
 
+/// Runs `pixytrack frames VERB paper-fig5 --golden DIR` on the geometric/kinematic
+/// variant at t = 0 and 1.5 s, with extra arguments.
+fn frames(verb: &str, golden: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    bin()
+        .args(["frames", verb, "paper-fig5", "--golden"])
+        .arg(golden)
+        .args([
+            "--set",
+            "sensors.model=geometric",
+            "--set",
+            "plant.model=kinematic",
+        ])
+        .args(["--at", "0,1.5"])
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
 #[test]
 fn frames_check_passes_on_the_same_scenario_and_fails_on_a_changed_one() {
     let dir = tempfile::tempdir().unwrap();
     let golden = dir.path().join("golden");
-    let base = [
-        "--set",
-        "sensors.model=geometric",
-        "--set",
-        "plant.model=kinematic",
-        "--at",
-        "0,1.5",
-    ];
-    let st = bin()
-        .args(["frames", "update", "paper-fig5", "--golden"])
-        .arg(&golden)
-        .args(base)
-        .output()
-        .unwrap();
+    let st = frames("update", &golden, &[]);
     assert!(
         st.status.success(),
         "{}",
         String::from_utf8_lossy(&st.stderr)
     );
     assert!(golden.join("t1.5-pixy2.png").exists() && golden.join("t0-overview.png").exists());
-    let st = bin()
-        .args(["frames", "check", "paper-fig5", "--golden"])
-        .arg(&golden)
-        .args(base)
-        .output()
-        .unwrap();
+    let st = frames("check", &golden, &[]);
     assert!(
         st.status.success(),
         "{}",
         String::from_utf8_lossy(&st.stdout)
     );
     // A deliberately changed scenario (start 1 cm further east) fails with exit code 1.
-    let st = bin()
-        .args(["frames", "check", "paper-fig5", "--golden"])
-        .arg(&golden)
-        .args(base)
-        .args(["--set", "robot.start.x=1.81"])
-        .output()
-        .unwrap();
+    let st = frames("check", &golden, &["--set", "robot.start.x=1.81"]);
     assert_eq!(st.status.code(), Some(1));
     assert!(
         golden.join("t0-pixy1-diff.png").exists() && golden.join("t0-pixy1-actual.png").exists()
     );
     // A missing golden fails too.
-    let st = bin()
-        .args(["frames", "check", "paper-fig5", "--golden"])
-        .arg(&golden)
-        .args(base)
-        .args(["--at", "3"])
-        .output()
-        .unwrap();
+    let st = frames("check", &golden, &["--at", "3"]);
     assert_eq!(st.status.code(), Some(1));
 }
 

@@ -44,6 +44,16 @@ fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// The reference circle as a closed polyline (1 degree steps), m.
+fn circle_points(center: [f64; 2], radius: f64) -> Vec<(f64, f64)> {
+    (0..=360)
+        .map(|k| {
+            let a = (k as f64).to_radians();
+            (center[0] + radius * a.cos(), center[1] + radius * a.sin())
+        })
+        .collect()
+}
+
 /// Centre and side (m) of a square view holding the points and the circle (equal axes).
 fn square_view(
     pts: impl Iterator<Item = [f64; 2]> + Clone,
@@ -107,12 +117,7 @@ pub fn trajectory(
         .y_desc("y (m)")
         .draw()
         .map_err(|e| plot_err(path, e))?;
-    let circle: Vec<(f64, f64)> = (0..=360)
-        .map(|k| {
-            let a = (k as f64).to_radians();
-            (center[0] + radius * a.cos(), center[1] + radius * a.sin())
-        })
-        .collect();
+    let circle = circle_points(center, radius);
     chart
         .draw_series(LineSeries::new(circle, BLACK.stroke_width(1)))
         .map_err(|e| plot_err(path, e))?
@@ -301,12 +306,7 @@ pub fn compare(
         .y_desc("y (m)")
         .draw()
         .map_err(|e| plot_err(&path, e))?;
-    let circle: Vec<(f64, f64)> = (0..=360)
-        .map(|k| {
-            let a = (k as f64).to_radians();
-            (center[0] + radius * a.cos(), center[1] + radius * a.sin())
-        })
-        .collect();
+    let circle = circle_points(center, radius);
     chart
         .draw_series(LineSeries::new(
             circle,
