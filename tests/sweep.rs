@@ -106,13 +106,186 @@ fn a_failing_run_is_a_row() {
     );
 }
 
+fn run_out(args: &[&str], cwd: &Path) -> std::process::Output {
+    bin().args(args).current_dir(cwd).output().unwrap()
+}
+
+/// Every run quick: 0.5 s, ideal sensing, kinematic plant.
+const QUICK: &str =
+    "set = [\"duration=0.5\", \"sensors.model=truth\", \"plant.model=kinematic\"]\n";
+
+#[test]
+fn a_run_that_cannot_be_made_is_a_row_not_an_aborted_sweep() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // Runs 2 and 3 have no zones, so `floor.zones[0].mu` does not exist in them.
+    let zones = format!(
+        "scenario = \"slip-patch\"\n{QUICK}\
+         [[param]]\nkey = \"floor.zones\"\n\
+         values = [[{{ shape = \"rect\", center = [3.0, 2.0], size = [1.0, 0.4], mu = 0.1 }}], []]\n\
+         [[param]]\nkey = \"floor.zones[0].mu\"\nvalues = [0.2, 0.05]\n"
+    );
+    // Run 1 has a value the scenario refuses.
+    let radius = format!(
+        "scenario = \"paper-fig5\"\n{QUICK}[[param]]\nkey = \"track.radius\"\nvalues = [1.0, -1.0]\n"
+    );
+    for (name, text, bad, msg) in [
+        ("zones", zones, &[2usize, 3][..], "floor.zones"),
+        ("radius", radius, &[1][..], "track.radius"),
+    ] {
+        std::fs::write(d.join(format!("{name}.toml")), text).unwrap();
+        let out = run_out(&["sweep", &format!("{name}.toml"), "--out", name], d);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{name}: {stderr}");
+        assert!(
+            stderr.contains(msg),
+            "{name}: the failure is reported: {stderr}"
+        );
+        let csv = std::fs::read_to_string(d.join(name).join("sweep.csv")).unwrap();
+        let rows: Vec<&str> = csv.lines().skip(1).collect();
+        for (i, row) in rows.iter().enumerate() {
+            let outcome = if bad.contains(&i) { "error" } else { "ok" };
+            let cells: Vec<&str> = row.split(',').collect();
+            assert!(
+                cells.contains(&outcome),
+                "{name}: run {i} should be {outcome}: {row}"
+            );
+            if outcome == "error" {
+                assert!(
+                    row.contains(&format!("run {i}: ")) && row.contains(msg),
+                    "{row}"
+                );
+            }
+        }
+        assert_eq!(
+            rows.len(),
+            if name == "zones" { 4 } else { 2 },
+            "{name}: {csv}"
+        );
+    }
+    // A malformed sweep file still stops before any run: nothing is written.
+    std::fs::write(
+        d.join("bad.toml"),
+        format!("scenario = \"no-such-scenario\"\n{QUICK}[[param]]\nkey = \"floor.mu\"\nvalues = [0.5]\n"),
+    )
+    .unwrap();
+    let out = run_out(&["sweep", "bad.toml", "--out", "bad"], d);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("bad.toml") && stderr.contains("key `scenario`"),
+        "{stderr}"
+    );
+    assert!(!d.join("bad").exists());
+}
+
+#[test]
+fn jobs_are_capped_at_the_runs_and_zero_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let text = format!(
+        "scenario = \"paper-fig5\"\n{QUICK}[[param]]\nkey = \"robot.start.x\"\nvalues = [1.9, 2.0]\n"
+    );
+    std::fs::write(d.join("s.toml"), &text).unwrap();
+    let out = run_out(&["sweep", "s.toml", "--jobs", "10000", "--out", "o"], d);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("--jobs 10000 is more than the 2 runs")
+            && stderr.contains("using 2 worker threads"),
+        "{stderr}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(d.join("o/sweep.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        3
+    );
+    // No note when the jobs fit.
+    let out = run_out(&["sweep", "s.toml", "--jobs", "2", "--out", "o2"], d);
+    assert!(out.status.success());
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("note:"));
+    for zero in ["0", "-j0"] {
+        let args: Vec<&str> = if zero == "0" {
+            vec!["sweep", "s.toml", "--jobs", "0", "--out", "z"]
+        } else {
+            vec!["sweep", "s.toml", "-j0", "--out", "z"]
+        };
+        let out = run_out(&args, d);
+        assert!(!out.status.success());
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            stderr.contains("--jobs") && stderr.contains("at least 1"),
+            "{stderr}"
+        );
+        assert!(!d.join("z").exists());
+    }
+    // The pool really has no more threads than runs.
+    let sweep = pixytrack::sweep::Sweep::parse(&text, &d.join("s.toml")).unwrap();
+    let workers = pixytrack::sweep::Workers::for_runs(std::num::NonZeroUsize::new(10_000), 2);
+    let seen = std::sync::Mutex::new(Vec::new());
+    let rows = pixytrack::sweep::run_indices(&sweep, &[0, 1], &workers, &|| {
+        seen.lock().unwrap().push(rayon::current_num_threads());
+    })
+    .unwrap();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(*seen.lock().unwrap(), vec![2, 2]);
+}
+
+#[test]
+fn huge_values_are_written_with_an_exponent() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // Whatever the runs make of them, the swept values are written as typed, not as
+    // 309-digit numbers.
+    let text = format!(
+        "scenario = \"paper-fig5\"\n{QUICK}[[param]]\nkey = \"controller.gains\"\n\
+         values = [[1e308, 0.2, 1.0], [1e-300, 0.2, 1.0]]\n"
+    );
+    std::fs::write(d.join("s.toml"), text).unwrap();
+    run_ok(&["sweep", "s.toml", "--out", "o", "-q"], d);
+    let csv = std::fs::read_to_string(d.join("o/sweep.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert!(
+        rows[1].starts_with("0,\"[1e308, 0.2, 1.0]\","),
+        "{}",
+        rows[1]
+    );
+    assert!(
+        rows[2].starts_with("1,\"[1e-300, 0.2, 1.0]\","),
+        "{}",
+        rows[2]
+    );
+    let longest_number = csv
+        .split(|c: char| !c.is_ascii_digit())
+        .map(str::len)
+        .max()
+        .unwrap_or(0);
+    assert!(
+        longest_number <= 17,
+        "a {longest_number}-digit number in {csv}"
+    );
+}
+
 #[test]
 fn shipped_sweeps_are_valid() {
-    for f in ["gains-start.toml", "friction-monte-carlo.toml"] {
-        let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("assets/sweeps")
-            .join(f);
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/sweeps");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 3, "{files:?}");
+    for p in files {
         let s = pixytrack::sweep::Sweep::load(&p).unwrap_or_else(|e| panic!("{e}"));
-        assert!(s.total >= 8);
+        assert!(s.total >= 4, "{}", p.display());
+        // Loading checks only the sweep file; every shipped run must also be one that can
+        // be made.
+        for i in 0..s.total {
+            s.scenario(i)
+                .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        }
     }
 }

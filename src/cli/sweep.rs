@@ -1,13 +1,13 @@
 //! `pixytrack sweep SWEEP.toml [--shard I/N]` and `pixytrack sweep merge DIR...`.
 
 use std::io::IsTerminal;
+use std::num::NonZeroUsize;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context;
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use pixytrack::sweep::{self, Shard, ShardInfo, Sweep};
+use pixytrack::sweep::{self, RunOutcome, Shard, ShardInfo, Sweep, Workers};
 
 /// Arguments of `sweep`.
 #[derive(Debug, Args)]
@@ -23,9 +23,9 @@ pub struct SweepArgs {
     /// Output folder; default: out/sweep-<file stem> (with -shard-I-of-N for a shard).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Parallel runs; default: all cores.
-    #[arg(long, short)]
-    jobs: Option<usize>,
+    /// Parallel runs (at least 1; never more than the runs); default: all cores.
+    #[arg(long, short, value_parser = parse_jobs)]
+    jobs: Option<NonZeroUsize>,
     /// Print nothing but errors.
     #[arg(long, short)]
     quiet: bool,
@@ -46,6 +46,17 @@ struct MergeArgs {
     /// Output folder for the merged result.
     #[arg(long, default_value = "out/sweep-merged")]
     out: PathBuf,
+}
+
+/// `--jobs N`: a whole number of at least 1.
+fn parse_jobs(s: &str) -> Result<NonZeroUsize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(0) => Err("need at least 1 parallel run (leave --jobs out to use all cores)".into()),
+        Ok(n) => Ok(NonZeroUsize::new(n).expect("n > 0")),
+        Err(_) => Err(format!(
+            "`{s}` is not a whole number of parallel runs, e.g. --jobs 4"
+        )),
+    }
 }
 
 /// Runs or merges a sweep.
@@ -87,11 +98,15 @@ pub fn execute(a: &SweepArgs) -> anyhow::Result<ExitCode> {
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(a.jobs.unwrap_or(0))
-        .build()
-        .context("starting the worker threads")?;
-    let rows = pool.install(|| sweep::run_indices(&sw, &indices, &|| bar.inc(1)));
+    let workers = Workers::for_runs(a.jobs, indices.len());
+    if let (Some(n), false) = (workers.capped_from, a.quiet) {
+        eprintln!(
+            "note: --jobs {n} is more than the {} runs to do; using {} worker threads",
+            indices.len(),
+            workers.threads
+        );
+    }
+    let rows = sweep::run_indices(&sw, &indices, &workers, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let info = ShardInfo {
         fingerprint: sw.fingerprint.clone(),
@@ -101,10 +116,22 @@ pub fn execute(a: &SweepArgs) -> anyhow::Result<ExitCode> {
         keys: sw.file.params.iter().map(|p| p.key.clone()).collect(),
         plot: sw.file.plot.clone(),
     };
-    sweep::write_outputs(&out, &info, &sweep::csv_header(&sw.file.params), &rows)?;
+    sweep::write_outputs(&out, &info, &rows)?;
+    let failed: Vec<_> = rows
+        .iter()
+        .filter(|r| r.outcome == RunOutcome::Error)
+        .collect();
+    if let Some(first) = failed.first() {
+        eprintln!(
+            "{} of {} runs could not be made or failed (see the error column); first: {}",
+            failed.len(),
+            rows.len(),
+            first.error
+        );
+    }
     if !a.quiet {
         let ok = rows.iter().filter(|r| r.success).count();
-        let errors = rows.iter().filter(|r| r.outcome == "error").count();
+        let errors = failed.len();
         println!(
             "{} runs ({} of {} in this shard): {} succeeded, {} errors; results in {}",
             rows.len(),

@@ -10,7 +10,19 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::log::OutputError;
-use crate::sweep::RunRow;
+
+/// One run as the heatmaps see it: its values on the two axes and how it went.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeatmapRun {
+    /// The run's value of the first (x) axis key, as text (a number or any other value).
+    pub a: String,
+    /// The run's value of the second (y) axis key, as text.
+    pub b: String,
+    /// Whether the run counts as a success.
+    pub success: bool,
+    /// The run's settle time, s (`None` if it never settled).
+    pub settle_time: Option<f64>,
+}
 
 /// Discretises one axis: (labels, cell index of each row).
 fn axis(values: &[&str]) -> (Vec<String>, Vec<usize>) {
@@ -53,18 +65,17 @@ fn axis(values: &[&str]) -> (Vec<String>, Vec<usize>) {
     }
 }
 
-/// Writes `success_rate.png` and `settle_time.png` into `dir`.
+/// Writes `success_rate.png` and `settle_time.png` into `dir`: the runs binned over the axes
+/// `name_a` (x) and `name_b` (y).
 pub fn write_heatmaps(
     dir: &Path,
-    rows: &[RunRow],
-    ia: usize,
-    ib: usize,
+    rows: &[HeatmapRun],
     name_a: &str,
     name_b: &str,
 ) -> Result<(), OutputError> {
     std::fs::create_dir_all(dir).map_err(|e| OutputError::io(dir, e))?;
-    let va: Vec<&str> = rows.iter().map(|r| r.values[ia].as_str()).collect();
-    let vb: Vec<&str> = rows.iter().map(|r| r.values[ib].as_str()).collect();
+    let va: Vec<&str> = rows.iter().map(|r| r.a.as_str()).collect();
+    let vb: Vec<&str> = rows.iter().map(|r| r.b.as_str()).collect();
     let (la, xa) = axis(&va);
     let (lb, xb) = axis(&vb);
     let mut count = vec![vec![0usize; lb.len()]; la.len()];

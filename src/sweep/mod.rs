@@ -5,18 +5,34 @@
 //! position, or from a random stream seeded with (sweep seed, index), never from the order in
 //! which runs happen to finish. `sweep.csv` holds one row per run, sorted by index, with no
 //! wall-clock values, so a sweep run whole and the merge of its shards give the same bytes.
+//!
+//! Only a malformed sweep file stops a sweep, before any run starts. Whatever goes wrong with
+//! one run (an override path its scenario does not have, a value out of range, a failure or
+//! a panic while it runs) is that run's `error` row, and the other runs go on.
+//!
+//! Files: this one (the sweep file and its runs), `text.rs` (values and numbers as text),
+//! `table.rs` (the columns of `sweep.csv`), `exec.rs` (running), `shard.rs` (result folders,
+//! merge).
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{ConfigError, Scenario};
-use crate::run::{run, RunOptions};
+
+mod exec;
+mod shard;
+mod table;
+mod text;
+
+pub use exec::{error_text, run_indices, run_one, Workers};
+pub use shard::{merge, write_outputs, ShardInfo};
+pub use table::{header as csv_header, Column, RunOutcome, RunRow, Table, COLUMNS};
+pub use text::number as format_number;
+use text::{toml_float, toml_value};
 
 /// Failures of a sweep (bad sweep files, shards that do not fit together, I/O).
 #[derive(Debug, thiserror::Error)]
@@ -38,7 +54,7 @@ pub enum SweepError {
         /// What is wrong and what is allowed.
         msg: String,
     },
-    /// A run's scenario is not valid.
+    /// A run's scenario is not valid (that run's `error` row, never a stopped sweep).
     #[error("run {index}: {source}")]
     Scenario {
         /// Run index.
@@ -50,6 +66,24 @@ pub enum SweepError {
     /// Shards that cannot be merged.
     #[error("merge: {0}")]
     Merge(String),
+    /// A `sweep.csv` that cannot be written or read back.
+    #[error("{file}: not a sweep table")]
+    Csv {
+        /// The file.
+        file: String,
+        /// What the CSV reader or writer said.
+        #[source]
+        source: csv::Error,
+    },
+    /// The worker threads could not be started.
+    #[error("cannot start {threads} worker threads")]
+    Threads {
+        /// Threads asked for.
+        threads: usize,
+        /// What the thread pool said.
+        #[source]
+        source: rayon::ThreadPoolBuildError,
+    },
     /// A plot could not be drawn.
     #[error(transparent)]
     Output(#[from] crate::output::log::OutputError),
@@ -190,7 +224,8 @@ fn fingerprint(text: &str) -> String {
 }
 
 impl Sweep {
-    /// Reads and validates a sweep file, including every run's scenario.
+    /// Reads and validates a sweep file. Its runs' scenarios are built as each run starts: a
+    /// run that cannot be made is an `error` row, not a refused sweep.
     pub fn load(path: &Path) -> Result<Self, SweepError> {
         let text = std::fs::read_to_string(path).map_err(|e| io_err(path, e))?;
         Self::parse(&text, path)
@@ -296,18 +331,47 @@ impl Sweep {
         if total > 10_000_000 {
             return Err(invalid(format!("{total} runs is more than 10^7")));
         }
+        for s in &file.set {
+            if s.split_once('=').is_none_or(|(k, _)| k.trim().is_empty()) {
+                return Err(invalid(format!(
+                    "key `set`: `{s}` is not key.path=value, e.g. \"duration=30\""
+                )));
+            }
+        }
         let sweep = Self {
             file,
             path: path.to_path_buf(),
             fingerprint: fingerprint(text),
             total,
         };
-        // Fail fast on a bad value: build the first and last runs' scenarios now, and each
-        // run's again before it starts.
-        for i in [0, total - 1] {
-            sweep.scenario(i)?;
+        // The scenario must exist; whether each run's overrides fit it and give valid values
+        // is that run's business: a run that cannot be made is an `error` row, never a
+        // stopped sweep.
+        if let Some(msg) = sweep.missing_scenario() {
+            return Err(invalid(format!("key `scenario`: {msg}")));
         }
         Ok(sweep)
+    }
+
+    /// Why the sweep's `scenario` names neither a file nor a built-in scenario, if it does not.
+    fn missing_scenario(&self) -> Option<String> {
+        let arg = &self.file.scenario;
+        if self.scenario_file().exists() || Path::new(arg).exists() {
+            return None;
+        }
+        match Scenario::builtin(arg, &[]) {
+            Err(e @ ConfigError::UnknownBuiltin(_)) => Some(format!(
+                "no file {} (paths are relative to the sweep file) and {e}",
+                self.scenario_file().display()
+            )),
+            _ => None,
+        }
+    }
+
+    /// The sweep's `scenario` as a path relative to the sweep file.
+    fn scenario_file(&self) -> PathBuf {
+        let base = self.path.parent().unwrap_or(Path::new("."));
+        base.join(&self.file.scenario)
     }
 
     /// The values of the swept keys for run `index`.
@@ -340,9 +404,8 @@ impl Sweep {
         for (p, v) in self.file.params.iter().zip(&spec.values) {
             sets.push(format!("{}={v}", p.key));
         }
-        let base = self.path.parent().unwrap_or(Path::new("."));
         let arg = &self.file.scenario;
-        let candidate = base.join(arg);
+        let candidate = self.scenario_file();
         let mut sc = if candidate.exists() {
             Scenario::load(&candidate, &sets)
         } else {
@@ -371,14 +434,14 @@ fn grid_count(p: &Param) -> usize {
 
 fn grid_value(p: &Param, i: usize) -> String {
     match (&p.values, p.linspace) {
-        (Some(v), _) => value_text(&v[i]),
+        (Some(v), _) => toml_value(&v[i]),
         (None, Some([a, b, n])) => {
             let x = if n <= 1.0 {
                 a
             } else {
                 a + (b - a) * i as f64 / (n - 1.0)
             };
-            fmt_f64(x)
+            toml_float(x)
         }
         _ => String::new(),
     }
@@ -386,371 +449,16 @@ fn grid_value(p: &Param, i: usize) -> String {
 
 fn draw(p: &Param, rng: &mut ChaCha8Rng) -> String {
     if let Some(v) = &p.values {
-        return value_text(&v[rng.gen_range(0..v.len())]);
+        return toml_value(&v[rng.gen_range(0..v.len())]);
     }
     if let Some([a, b]) = p.uniform {
-        return fmt_f64(if a == b { a } else { rng.gen_range(a..b) });
+        return toml_float(if a == b { a } else { rng.gen_range(a..b) });
     }
     if let Some([m, s]) = p.normal {
         let n = Normal::new(m, s).unwrap_or_else(|_| Normal::new(m, 0.0).expect("sd 0"));
-        return fmt_f64(n.sample(rng));
+        return toml_float(n.sample(rng));
     }
     String::new()
-}
-
-/// A float as TOML text (always with a decimal point or exponent).
-fn fmt_f64(x: f64) -> String {
-    let s = format!("{x}");
-    if s.contains(['.', 'e', 'E', 'n', 'i']) {
-        s
-    } else {
-        format!("{s}.0")
-    }
-}
-
-/// A TOML value as it would be typed after `--set key=`.
-fn value_text(v: &toml::Value) -> String {
-    match v {
-        toml::Value::Float(x) => fmt_f64(*x),
-        other => other.to_string(),
-    }
-}
-
-/// The outcome metrics of one run: one row of `sweep.csv`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct RunRow {
-    /// Run index.
-    pub index: usize,
-    /// Swept values, in parameter order.
-    pub values: Vec<String>,
-    /// `ok`, `lost`, `left_floor`, `diverged`, or `error` (the run could not be made).
-    pub outcome: String,
-    /// Outcome ok and final radius error within the sweep's success radius.
-    pub success: bool,
-    /// Settle time, s (empty if never).
-    pub settle_time: Option<f64>,
-    /// RMS of the true errors.
-    pub rms: [f64; 3],
-    /// Max |e2_true|, m.
-    pub max_abs_e2: f64,
-    /// Final radius error, m.
-    pub final_radius_error: f64,
-    /// Time with no sensor seeing the line, s.
-    pub time_line_lost: f64,
-    /// Max |slip|.
-    pub max_slip: f64,
-    /// Time slipping, s.
-    pub time_slipping: f64,
-    /// The error message of an `error` row, else empty.
-    pub error: String,
-}
-
-/// Column names of `sweep.csv` for a sweep's parameters.
-pub fn csv_header(params: &[Param]) -> String {
-    let mut h = vec!["run".to_string()];
-    h.extend(params.iter().map(|p| p.key.clone()));
-    h.extend(
-        [
-            "outcome",
-            "success",
-            "settle_time",
-            "rms_e1",
-            "rms_e2",
-            "rms_e3",
-            "max_abs_e2",
-            "final_radius_error",
-            "time_line_lost",
-            "max_slip",
-            "time_slipping",
-            "error",
-        ]
-        .map(String::from),
-    );
-    h.iter().map(|c| csv_field(c)).collect::<Vec<_>>().join(",") + "\n"
-}
-
-/// Quotes a CSV field when it holds a comma, quote or newline.
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
-
-impl RunRow {
-    /// The row as one CSV line.
-    pub fn csv_line(&self) -> String {
-        let mut s = self.index.to_string();
-        for v in &self.values {
-            s.push(',');
-            s.push_str(&csv_field(v));
-        }
-        let _ = write!(
-            s,
-            ",{},{},{},{},{},{},{},{},{},{},{},{}",
-            self.outcome,
-            u8::from(self.success),
-            self.settle_time.map(|t| t.to_string()).unwrap_or_default(),
-            self.rms[0],
-            self.rms[1],
-            self.rms[2],
-            self.max_abs_e2,
-            self.final_radius_error,
-            self.time_line_lost,
-            self.max_slip,
-            self.time_slipping,
-            csv_field(&self.error)
-        );
-        s.push('\n');
-        s
-    }
-}
-
-/// Runs one sweep index (never fails: a failure is an `error` row).
-pub fn run_one(sweep: &Sweep, index: usize) -> RunRow {
-    let spec = sweep.spec(index);
-    let error_row = |msg: String| RunRow {
-        index,
-        values: spec.values.clone(),
-        outcome: "error".into(),
-        success: false,
-        settle_time: None,
-        rms: [f64::NAN; 3],
-        max_abs_e2: f64::NAN,
-        final_radius_error: f64::NAN,
-        time_line_lost: f64::NAN,
-        max_slip: f64::NAN,
-        time_slipping: f64::NAN,
-        error: msg,
-    };
-    let sc = match sweep.scenario(index) {
-        Ok(sc) => sc,
-        Err(e) => return error_row(e.to_string()),
-    };
-    let opts = RunOptions::in_memory();
-    match run(&sc, &opts, |_| {}) {
-        Ok(r) => {
-            let s = r.summary;
-            RunRow {
-                index,
-                values: spec.values,
-                success: s.outcome == "ok" && s.final_radius_error <= sweep.file.success_radius,
-                outcome: s.outcome,
-                settle_time: s.settle_time,
-                rms: [s.rms_e1, s.rms_e2, s.rms_e3],
-                max_abs_e2: s.max_abs_e2,
-                final_radius_error: s.final_radius_error,
-                time_line_lost: s.time_line_lost,
-                max_slip: s.max_slip,
-                time_slipping: s.time_slipping,
-                error: String::new(),
-            }
-        }
-        Err(e) => error_row(e.to_string()),
-    }
-}
-
-/// Runs the given indices in parallel (rayon); `tick` is called as each run ends.
-pub fn run_indices(sweep: &Sweep, indices: &[usize], tick: &(dyn Fn() + Sync)) -> Vec<RunRow> {
-    let mut rows: Vec<RunRow> = indices
-        .par_iter()
-        .map(|&i| {
-            let r = run_one(sweep, i);
-            tick();
-            r
-        })
-        .collect();
-    rows.sort_by_key(|r| r.index);
-    rows
-}
-
-/// What a shard folder records about itself (`sweep.json`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ShardInfo {
-    /// Fingerprint of the sweep file.
-    pub fingerprint: String,
-    /// Total runs of the whole sweep.
-    pub total: usize,
-    /// This shard's index.
-    pub shard: usize,
-    /// Number of shards.
-    pub shards: usize,
-    /// The swept keys, in order.
-    pub keys: Vec<String>,
-    /// Heatmap axes.
-    pub plot: Option<[String; 2]>,
-}
-
-/// Writes `sweep.csv` (+ `sweep.json`) into `dir`, and the heatmaps when the rows cover the
-/// whole sweep.
-pub fn write_outputs(
-    dir: &Path,
-    info: &ShardInfo,
-    header: &str,
-    rows: &[RunRow],
-) -> Result<(), SweepError> {
-    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
-    let mut text = header.to_string();
-    for r in rows {
-        text.push_str(&r.csv_line());
-    }
-    let csv = dir.join("sweep.csv");
-    std::fs::write(&csv, text).map_err(|e| io_err(&csv, e))?;
-    let js = dir.join("sweep.json");
-    let j = serde_json::to_string_pretty(info).unwrap_or_default() + "\n";
-    std::fs::write(&js, j).map_err(|e| io_err(&js, e))?;
-    if rows.len() == info.total {
-        let axes = info.plot.clone().or_else(|| match info.keys.as_slice() {
-            [a, b, ..] => Some([a.clone(), b.clone()]),
-            [a] => Some([a.clone(), a.clone()]),
-            [] => None,
-        });
-        if let Some([a, b]) = axes {
-            let ia = info.keys.iter().position(|k| *k == a).unwrap_or(0);
-            let ib = info.keys.iter().position(|k| *k == b).unwrap_or(0);
-            crate::output::heatmap::write_heatmaps(&dir.join("plots"), rows, ia, ib, &a, &b)?;
-        }
-    }
-    Ok(())
-}
-
-/// One shard read back: its info, the CSV header line and `(run index, CSV line)` rows.
-type ShardData = (ShardInfo, String, Vec<(usize, String)>);
-
-/// Reads back a shard folder's rows (the CSV text lines after the header) and info.
-fn read_shard(dir: &Path) -> Result<ShardData, SweepError> {
-    let js = dir.join("sweep.json");
-    let info: ShardInfo =
-        serde_json::from_str(&std::fs::read_to_string(&js).map_err(|e| io_err(&js, e))?)
-            .map_err(|e| SweepError::Merge(format!("{}: {e}", js.display())))?;
-    let csv = dir.join("sweep.csv");
-    let text = std::fs::read_to_string(&csv).map_err(|e| io_err(&csv, e))?;
-    let mut lines = text.lines();
-    let header = lines
-        .next()
-        .ok_or_else(|| SweepError::Merge(format!("{}: empty", csv.display())))?
-        .to_string();
-    let mut rows = Vec::new();
-    for l in lines {
-        let idx: usize = l
-            .split(',')
-            .next()
-            .and_then(|s| s.parse().ok())
-            .ok_or_else(|| SweepError::Merge(format!("{}: bad row `{l}`", csv.display())))?;
-        rows.push((idx, format!("{l}\n")));
-    }
-    Ok((info, header + "\n", rows))
-}
-
-/// Parses the rows of a merged CSV back into `RunRow`s (for the heatmaps).
-fn parse_rows(lines: &[(usize, String)], nkeys: usize) -> Vec<RunRow> {
-    lines
-        .iter()
-        .map(|(i, l)| {
-            let cells = split_csv(l.trim_end());
-            let g = |k: usize| cells.get(1 + nkeys + k).cloned().unwrap_or_default();
-            let f = |k: usize| g(k).parse::<f64>().unwrap_or(f64::NAN);
-            RunRow {
-                index: *i,
-                values: cells[1..(1 + nkeys).min(cells.len())].to_vec(),
-                outcome: g(0),
-                success: g(1) == "1",
-                settle_time: g(2).parse().ok(),
-                rms: [f(3), f(4), f(5)],
-                max_abs_e2: f(6),
-                final_radius_error: f(7),
-                time_line_lost: f(8),
-                max_slip: f(9),
-                time_slipping: f(10),
-                error: g(11),
-            }
-        })
-        .collect()
-}
-
-/// Splits one CSV line with quoted fields.
-fn split_csv(line: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut cur = String::new();
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match (c, quoted) {
-            ('"', true) if chars.peek() == Some(&'"') => {
-                cur.push('"');
-                chars.next();
-            }
-            ('"', _) => quoted = !quoted,
-            (',', false) => out.push(std::mem::take(&mut cur)),
-            (c, _) => cur.push(c),
-        }
-    }
-    out.push(cur);
-    out
-}
-
-/// Joins shard folders into one `sweep.csv` (+ plots) in `out`, identical to a whole run.
-pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<usize, SweepError> {
-    if dirs.is_empty() {
-        return Err(SweepError::Merge("name at least one shard folder".into()));
-    }
-    let mut first: Option<(ShardInfo, String)> = None;
-    let mut all: Vec<(usize, String)> = Vec::new();
-    for d in dirs {
-        let (info, header, rows) = read_shard(d)?;
-        if let Some((f, h)) = &first {
-            if f.fingerprint != info.fingerprint || *h != header {
-                return Err(SweepError::Merge(format!(
-                    "{} is a shard of a different sweep file",
-                    d.display()
-                )));
-            }
-        } else {
-            first = Some((info, header));
-        }
-        all.extend(rows);
-    }
-    let (info, header) = first.expect("one shard");
-    all.sort_by_key(|r| r.0);
-    for w in all.windows(2) {
-        if w[0].0 == w[1].0 {
-            return Err(SweepError::Merge(format!(
-                "run {} appears twice (the same shard given twice?)",
-                w[0].0
-            )));
-        }
-    }
-    let missing: Vec<usize> = {
-        let have: std::collections::BTreeSet<usize> = all.iter().map(|r| r.0).collect();
-        (0..info.total)
-            .filter(|i| !have.contains(i))
-            .take(10)
-            .collect()
-    };
-    if !missing.is_empty() {
-        return Err(SweepError::Merge(format!(
-            "{} of {} runs are missing (first: {:?}); give every shard's folder",
-            info.total - all.len(),
-            info.total,
-            missing
-        )));
-    }
-    let rows = parse_rows(&all, info.keys.len());
-    let whole = ShardInfo {
-        shard: 0,
-        shards: 1,
-        ..info
-    };
-    write_outputs(out, &whole, &header, &rows)?;
-    // Write the CSV exactly as the shards had it (the parse above is for plots only).
-    let mut text = header;
-    for (_, l) in &all {
-        text.push_str(l);
-    }
-    let csv = out.join("sweep.csv");
-    std::fs::write(&csv, text).map_err(|e| io_err(&csv, e))?;
-    Ok(all.len())
 }
 
 #[cfg(test)]
@@ -795,14 +503,20 @@ mod tests {
         let e = Sweep::parse("scenario = \"paper-fig5\"\n", Path::new("s.toml")).unwrap_err();
         assert!(e.to_string().contains("at least one [[param]]"), "{e}");
         let e = Sweep::parse(
-            "scenario = \"paper-fig5\"\n[[param]]\nkey = \"track.radius\"\nvalues = [-1.0]\n",
+            "scenario = \"nowhere.toml\"\n[[param]]\nkey = \"track.radius\"\nvalues = [1.0]\n",
             Path::new("s.toml"),
         )
         .unwrap_err();
         assert!(
-            e.to_string().contains("run 0") && e.to_string().contains("track.radius"),
+            e.to_string().contains("key `scenario`") && e.to_string().contains("nowhere.toml"),
             "{e}"
         );
+        let e = Sweep::parse(
+            "scenario = \"paper-fig5\"\nset = [\"duration\"]\n[[param]]\nkey = \"floor.mu\"\nvalues = [0.1]\n",
+            Path::new("s.toml"),
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("key `set`: `duration`"), "{e}");
         let e = Sweep::parse(
             "scenario = \"paper-fig5\"\n[[param]]\nkey = \"floor.mu\"\nuniform = [0.1, 0.2]\n",
             Path::new("s.toml"),
@@ -815,6 +529,48 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("unknown field `runz`"), "{e}");
+    }
+
+    #[test]
+    fn a_run_that_cannot_be_made_is_an_error_row() {
+        // Neither a value out of range nor an override path missing from the scenario stops
+        // the sweep: each is that run's row, and the other runs go on.
+        let quick =
+            "set = [\"duration=0.2\", \"sensors.model=truth\", \"plant.model=kinematic\"]\n";
+        let s = sweep(&format!(
+            "scenario = \"paper-fig5\"\n{quick}[[param]]\nkey = \"track.radius\"\nvalues = [1.0, -1.0]\n"
+        ));
+        let ok = run_one(&s, 0);
+        assert_eq!(
+            ok.outcome,
+            RunOutcome::Ended(crate::sim::Outcome::Ok),
+            "{ok:?}"
+        );
+        let bad = run_one(&s, 1);
+        assert_eq!(bad.outcome, RunOutcome::Error);
+        assert!(
+            bad.error.starts_with("run 1: ") && bad.error.contains("track.radius"),
+            "{}",
+            bad.error
+        );
+        let s = sweep(&format!(
+            "scenario = \"paper-fig5\"\n{quick}[[param]]\nkey = \"floor.zones[0].mu\"\nvalues = [0.3]\n"
+        ));
+        let missing = run_one(&s, 0);
+        assert_eq!(missing.outcome, RunOutcome::Error);
+        assert!(missing.error.contains("floor.zones"), "{}", missing.error);
+    }
+
+    #[test]
+    fn swept_values_keep_huge_floats_short() {
+        let s = sweep(
+            "scenario = \"paper-fig5\"\n[[param]]\nkey = \"controller.gains\"\nvalues = [[1e308, 0.2, 1.0]]\n\
+             [[param]]\nkey = \"robot.start.x\"\nvalues = [1.9]\n",
+        );
+        let v = s.spec(0).values;
+        assert_eq!(v, vec!["[1e308, 0.2, 1.0]", "1.9"]);
+        let back: toml::Table = format!("v = {}", v[0]).parse().unwrap();
+        assert_eq!(back["v"][0].as_float(), Some(1e308));
     }
 
     #[test]
@@ -831,15 +587,6 @@ mod tests {
         assert_eq!(
             "1/4".parse::<Shard>().unwrap(),
             Shard { index: 1, count: 4 }
-        );
-    }
-
-    #[test]
-    fn csv_quotes_arrays() {
-        assert_eq!(csv_field("[0.01, 0.5]"), "\"[0.01, 0.5]\"");
-        assert_eq!(
-            split_csv("1,\"[0.01, 0.5]\",ok"),
-            vec!["1", "[0.01, 0.5]", "ok"]
         );
     }
 }

@@ -1,0 +1,127 @@
+//! A sweep's result folder (`sweep.csv`, `sweep.json`, heatmaps) and the merge of shards.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::table::{RunRow, Table};
+use super::{io_err, SweepError};
+
+/// What a shard folder records about itself (`sweep.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShardInfo {
+    /// Fingerprint of the sweep file.
+    pub fingerprint: String,
+    /// Total runs of the whole sweep.
+    pub total: usize,
+    /// This shard's index.
+    pub shard: usize,
+    /// Number of shards.
+    pub shards: usize,
+    /// The swept keys, in order.
+    pub keys: Vec<String>,
+    /// Heatmap axes.
+    pub plot: Option<[String; 2]>,
+}
+
+/// Writes `sweep.csv` (+ `sweep.json`) of `rows` into `dir`, and the heatmaps when the rows
+/// cover the whole sweep.
+pub fn write_outputs(dir: &Path, info: &ShardInfo, rows: &[RunRow]) -> Result<(), SweepError> {
+    write_table(dir, info, &Table::of_rows(&info.keys, rows))
+}
+
+fn write_table(dir: &Path, info: &ShardInfo, table: &Table) -> Result<(), SweepError> {
+    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    let csv = dir.join("sweep.csv");
+    let text = table.to_csv(&csv)?;
+    std::fs::write(&csv, text).map_err(|e| io_err(&csv, e))?;
+    let js = dir.join("sweep.json");
+    let j = serde_json::to_string_pretty(info).unwrap_or_default() + "\n";
+    std::fs::write(&js, j).map_err(|e| io_err(&js, e))?;
+    if table.rows.len() == info.total {
+        let axes = info.plot.clone().or_else(|| match info.keys.as_slice() {
+            [a, b, ..] => Some([a.clone(), b.clone()]),
+            [a] => Some([a.clone(), a.clone()]),
+            [] => None,
+        });
+        if let Some([a, b]) = axes {
+            let ia = info.keys.iter().position(|k| *k == a).unwrap_or(0);
+            let ib = info.keys.iter().position(|k| *k == b).unwrap_or(0);
+            crate::output::heatmap::write_heatmaps(
+                &dir.join("plots"),
+                &table.heatmap_runs(ia, ib),
+                &a,
+                &b,
+            )?;
+        }
+    }
+    Ok(())
+}
+
+/// Reads back a shard folder's info and table.
+fn read_shard(dir: &Path) -> Result<(ShardInfo, Table), SweepError> {
+    let js = dir.join("sweep.json");
+    let info: ShardInfo =
+        serde_json::from_str(&std::fs::read_to_string(&js).map_err(|e| io_err(&js, e))?)
+            .map_err(|e| SweepError::Merge(format!("{}: {e}", js.display())))?;
+    let csv = dir.join("sweep.csv");
+    let text = std::fs::read(&csv).map_err(|e| io_err(&csv, e))?;
+    Ok((info, Table::from_csv(&text, &csv)?))
+}
+
+/// Joins shard folders into one `sweep.csv` (+ plots) in `out`, identical to a whole run.
+/// Returns the number of runs.
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<usize, SweepError> {
+    if dirs.is_empty() {
+        return Err(SweepError::Merge("name at least one shard folder".into()));
+    }
+    let mut first: Option<(ShardInfo, Vec<String>)> = None;
+    let mut all = Vec::new();
+    for d in dirs {
+        let (info, table) = read_shard(d)?;
+        if let Some((f, h)) = &first {
+            if f.fingerprint != info.fingerprint || *h != table.header {
+                return Err(SweepError::Merge(format!(
+                    "{} is a shard of a different sweep file",
+                    d.display()
+                )));
+            }
+        } else {
+            first = Some((info, table.header));
+        }
+        all.extend(table.rows);
+    }
+    let (info, header) = first.expect("one shard");
+    all.sort_by_key(|r| r.0);
+    for w in all.windows(2) {
+        if w[0].0 == w[1].0 {
+            return Err(SweepError::Merge(format!(
+                "run {} appears twice (the same shard given twice?)",
+                w[0].0
+            )));
+        }
+    }
+    let missing: Vec<usize> = {
+        let have: std::collections::BTreeSet<usize> = all.iter().map(|r| r.0).collect();
+        (0..info.total)
+            .filter(|i| !have.contains(i))
+            .take(10)
+            .collect()
+    };
+    if !missing.is_empty() {
+        return Err(SweepError::Merge(format!(
+            "{} of {} runs are missing (first: {:?}); give every shard's folder",
+            info.total - all.len(),
+            info.total,
+            missing
+        )));
+    }
+    let n = all.len();
+    let whole = ShardInfo {
+        shard: 0,
+        shards: 1,
+        ..info
+    };
+    write_table(out, &whole, &Table { header, rows: all })?;
+    Ok(n)
+}
