@@ -191,8 +191,7 @@ fn jobs_are_capped_at_the_runs_and_zero_is_refused() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     assert!(
-        stderr.contains("--jobs 10000 is more than the 2 runs")
-            && stderr.contains("using 2 worker threads"),
+        stderr.contains("note: --jobs 10000 capped at 2") && stderr.contains("(2 to do)"),
         "{stderr}"
     );
     assert_eq!(

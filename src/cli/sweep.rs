@@ -101,9 +101,9 @@ pub fn execute(a: &SweepArgs) -> anyhow::Result<ExitCode> {
     let workers = Workers::for_runs(a.jobs, indices.len());
     if let (Some(n), false) = (workers.capped_from, a.quiet) {
         eprintln!(
-            "note: --jobs {n} is more than the {} runs to do; using {} worker threads",
-            indices.len(),
-            workers.threads
+            "note: --jobs {n} capped at {}: no more worker threads than runs ({} to do)",
+            workers.threads,
+            indices.len()
         );
     }
     let rows = sweep::run_indices(&sw, &indices, &workers, &|| bar.inc(1))?;
