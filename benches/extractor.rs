@@ -5,6 +5,9 @@
 //! `process`: `process` alone on a prepared working image.
 //! `resample`: the RGBA -> working image step alone.
 
+// criterion_group! defines an undocumented public function.
+#![allow(missing_docs)]
+
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use pixytrack::vision::synth::{Scene, Stroke, VIEW_HEIGHT, VIEW_WIDTH};
 use pixytrack::vision::{Extractor, PixyParams, WorkingImage};

@@ -3,6 +3,9 @@
 //! `cargo bench --bench pipeline`; the CLI's `pixytrack bench` prints the same with the time
 //! per stage.
 
+// criterion_group! defines an undocumented public function.
+#![allow(missing_docs)]
+
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use pixytrack::config::Scenario;
 use pixytrack::run::{run, RunOptions};

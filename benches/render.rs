@@ -1,6 +1,9 @@
 //! Renderer speed: the three Pixy2 views (render + one readback) and one overview frame.
 //! The adapter comes from PIXYTRACK_ADAPTER (auto, hardware, lavapipe, gl) and is printed.
 
+// criterion_group! defines an undocumented public function.
+#![allow(missing_docs)]
+
 use criterion::{criterion_group, criterion_main, Criterion};
 use pixytrack::render::{
     pixy_rig, AdapterPreference, FloorSpec, OverviewCamera, Renderer, RobotDraw,

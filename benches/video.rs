@@ -3,6 +3,9 @@
 //! `cargo bench --bench video`. Also prints the MP4 and GIF size of one second of the
 //! synthetic scene at 640 x 480, 30 fps.
 
+// criterion_group! defines an undocumented public function.
+#![allow(missing_docs)]
+
 use std::time::Duration;
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};

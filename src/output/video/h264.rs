@@ -66,10 +66,13 @@ pub(super) fn new_encoder(width: u32, height: u32, fps: u32) -> Result<Encoder, 
     // OpenH264 logs warnings to stderr while it initialises, before the wrapper applies the
     // configured (quiet) trace level; one is that bitrate control works less well without
     // frame skipping, which we keep off on purpose. Silence it up front.
-    let mut level: u32 = 0; // WELS_LOG_QUIET
-                            // SAFETY: the raw encoder exists (created above) and the trace level is the one option
-                            // OpenH264 accepts before initialisation; `level` outlives the call, which only reads it.
-                            // No parameter the wrapper relies on is touched.
+    // WELS_LOG_QUIET
+    let mut level: u32 = 0;
+    // The one unsafe block of the crate (the lint is `deny`, allowed here only).
+    // SAFETY: the raw encoder exists (created above) and the trace level is the one option
+    // OpenH264 accepts before initialisation; `level` outlives the call, which only reads it.
+    // No parameter the wrapper relies on is touched.
+    #[allow(unsafe_code)]
     let rc = unsafe {
         encoder
             .raw_api()
