@@ -6,7 +6,8 @@
 //! `resample`: the RGBA -> working image step alone.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use pixytrack::vision::synth::{Scene, Stroke, VIEW_HEIGHT, VIEW_WIDTH};
+use pixytrack::pixy2::{FRAME_HEIGHT, FRAME_WIDTH};
+use pixytrack::vision::synth::{Scene, Stroke};
 use pixytrack::vision::{Extractor, PixyParams, WorkingImage};
 
 fn typical_view() -> Vec<u8> {
@@ -25,13 +26,13 @@ fn typical_view() -> Vec<u8> {
 
 fn bench(c: &mut Criterion) {
     let rgba = typical_view();
-    let img = WorkingImage::from_rgba(VIEW_WIDTH, VIEW_HEIGHT, &rgba).unwrap();
+    let img = WorkingImage::from_rgba(FRAME_WIDTH, FRAME_HEIGHT, &rgba).unwrap();
 
     c.bench_function("extractor/frame (resample + process)", |b| {
         let mut ex = Extractor::new(PixyParams::default());
         let mut t = 0u32;
         b.iter(|| {
-            let img = WorkingImage::from_rgba(VIEW_WIDTH, VIEW_HEIGHT, black_box(&rgba)).unwrap();
+            let img = WorkingImage::from_rgba(FRAME_WIDTH, FRAME_HEIGHT, black_box(&rgba)).unwrap();
             t = t.wrapping_add(17);
             black_box(ex.process(&img, t))
         })
@@ -47,7 +48,7 @@ fn bench(c: &mut Criterion) {
     });
 
     c.bench_function("extractor/resample", |b| {
-        b.iter(|| WorkingImage::from_rgba(VIEW_WIDTH, VIEW_HEIGHT, black_box(&rgba)).unwrap())
+        b.iter(|| WorkingImage::from_rgba(FRAME_WIDTH, FRAME_HEIGHT, black_box(&rgba)).unwrap())
     });
 }
 

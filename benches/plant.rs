@@ -68,6 +68,7 @@ fn main() {
         Kind::Rapier(WheelJoints::Impulse),
         Kind::Rapier(WheelJoints::Multibody),
     ];
+    let adapter = pixytrack::render::AdapterPreference::from_env().expect("PIXYTRACK_ADAPTER");
     println!("best of {repeats} runs of 20 simulated s each");
     for dt in [0.001, 0.0005] {
         for kind in kinds {
@@ -87,7 +88,7 @@ fn main() {
             });
             report("plant only", kind, dt, (holds * hold) as f64 * dt, wall);
             let wall = best(repeats, || {
-                let s = sensing::create(&sc).expect("sensing");
+                let s = sensing::create(&sc, adapter).expect("sensing");
                 let mut sim = Simulation::with_parts(&sc, kind.plant(&sc), s);
                 let rows = sim.run_to_end().expect("run");
                 assert!(rows.len() > 1000);

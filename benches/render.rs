@@ -1,60 +1,58 @@
-//! Renderer speed: the three Pixy2 views (render + one readback) and one overview frame.
-//! The adapter comes from PIXYTRACK_ADAPTER (auto, hardware, lavapipe, gl) and is printed.
+//! Renderer speed through the scene a run uses: the three Pixy2 views of paper-fig5 (render +
+//! one readback + the pixel-fault pass) and one overview frame. The adapter comes from
+//! PIXYTRACK_ADAPTER (auto, hardware, lavapipe, gl) and is printed.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use pixytrack::render::{
-    pixy_rig, AdapterPreference, FloorSpec, OverviewCamera, Renderer, RobotDraw,
-};
+use pixytrack::config::Scenario;
+use pixytrack::geometry::{Circle, Pose};
+use pixytrack::render::AdapterPreference;
+use pixytrack::scene::Scene;
 
-/// A pose on the paper circle at polar angle `phi` (rad), heading counter-clockwise.
-fn pose(phi: f64) -> [f64; 3] {
-    [
-        2.0 + phi.cos(),
-        2.0 + phi.sin(),
+/// A pose on the track at polar angle `phi` (rad), heading counter-clockwise.
+fn pose(c: &Circle, phi: f64) -> Pose {
+    Pose::new(
+        c.center[0] + c.radius * phi.cos(),
+        c.center[1] + c.radius * phi.sin(),
         phi + std::f64::consts::FRAC_PI_2,
-    ]
+    )
 }
 
 fn bench(c: &mut Criterion) {
-    let made =
-        AdapterPreference::from_env().and_then(|pref| Renderer::new(pref, &FloorSpec::paper()));
-    let mut r = match made {
-        Ok(r) => r,
+    let sc = Scenario::builtin("paper-fig5", &[]).expect("built-in scenario");
+    let made = AdapterPreference::from_env().and_then(|pref| Scene::new(&sc, pref));
+    let mut scene = match made {
+        Ok(s) => s,
         Err(e) => {
             eprintln!("render bench skipped: {e}");
             return;
         }
     };
-    let adapter = r.adapter_info().to_string();
+    let adapter = scene.adapter().to_string();
     eprintln!("render bench adapter: {adapter}");
+    let circle = Circle::from_track(&sc.track);
 
     // A new pose every frame, as in a run (1/60 s at 1 rad/s).
     let mut k = 0u64;
     let mut next = || {
         k += 1;
-        pose(k as f64 / 60.0)
+        (pose(&circle, k as f64 / 60.0), k)
     };
     // Warm up pipelines and targets outside the measurement.
-    let p = next();
-    let cams = pixy_rig(p, 0.25, 1.0, 0.45);
-    r.render_pixy(&cams).unwrap();
-    let ov = OverviewCamera::default();
-    r.render_overview(&ov, &RobotDraw::with_cameras(p, &cams))
-        .unwrap();
+    let (p, f) = next();
+    scene.render_views(&p, 0.0, f).unwrap();
+    scene.render_overview(&p, 0.0).unwrap();
 
     let mut g = c.benchmark_group("render");
     g.bench_function("pixy2_x3_316x208_render_readback", |b| {
         b.iter(|| {
-            let cams = pixy_rig(next(), 0.25, 1.0, 0.45);
-            r.render_pixy(&cams).unwrap()
+            let (p, f) = next();
+            scene.render_views(&p, 0.0, f).unwrap()
         })
     });
     g.bench_function("overview_640x480_render_readback", |b| {
         b.iter(|| {
-            let p = next();
-            let cams = pixy_rig(p, 0.25, 1.0, 0.45);
-            r.render_overview(&ov, &RobotDraw::with_cameras(p, &cams))
-                .unwrap()
+            let (p, _) = next();
+            scene.render_overview(&p, 0.0).unwrap()
         })
     });
     g.finish();

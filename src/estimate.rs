@@ -7,7 +7,7 @@
 
 use serde::Serialize;
 
-use crate::track::{wrap_angle, Pose, SensorRig};
+use crate::geometry::{wrap_angle, Pose, SensorRig};
 
 /// A line segment seen by one sensor, in its frame {Ci}, m: tail A (the end lower in the
 /// image), head B and centre C (the midpoint of A and B, as the Pixy2 reports it).
@@ -122,7 +122,7 @@ pub fn circle_through_two(rear: [f64; 2], front: [f64; 2], r: f64) -> Option<[f6
 
 /// Eq (6): the circle centre in {G} from the initial pose and the centre in {R}.
 pub fn reference_center(pose0: &Pose, center_r0: [f64; 2]) -> [f64; 2] {
-    pose0.to_global(center_r0)
+    pose0.point_in_world(center_r0)
 }
 
 /// Eq (7): the tracking point O_cam in {G} from the reference centre in {G}, the heading and
@@ -186,7 +186,7 @@ pub fn e3_from_center(center_r: [f64; 2]) -> f64 {
 /// Ground-truth errors of a pose relative to the circle (what `truth` sensing reports):
 /// the centre in {R} gives e1, e2; e3 = tangent at the nearest point - theta, wrapped.
 pub fn true_errors(pose: &Pose, center_g: [f64; 2], r: f64) -> ([f64; 3], [f64; 2]) {
-    let c = pose.to_robot(center_g);
+    let c = pose.point_in_robot(center_g);
     let dx = pose.x - center_g[0];
     let dy = pose.y - center_g[1];
     let phi = if dx == 0.0 && dy == 0.0 {
@@ -273,7 +273,7 @@ impl Estimator {
         }
         let r = self.radius;
         // Eqs (2)-(4): centres and ends in {R}.
-        let to_r = |i: usize, p: [f64; 2]| self.rig.sensor_to_robot(i, p);
+        let to_r = |i: usize, p: [f64; 2]| self.rig.robot_from_sensor(i, p);
         let cs: Vec<(usize, [f64; 2])> = segs
             .iter()
             .enumerate()
@@ -307,11 +307,11 @@ impl Estimator {
         }
         let center_r = match center {
             Some(c) => {
-                self.held_center_g = Some(odometry.to_global(c));
+                self.held_center_g = Some(odometry.point_in_world(c));
                 c
             }
             None => match self.held_center_g {
-                Some(g) => odometry.to_robot(g),
+                Some(g) => odometry.point_in_robot(g),
                 None => self.last_center_r,
             },
         };
@@ -366,8 +366,8 @@ impl Estimator {
             1 => {
                 let (i, _) = cs[0];
                 let s = segs[i].expect("valid");
-                let a = self.rig.sensor_to_robot(i, s.a);
-                let b = self.rig.sensor_to_robot(i, s.b);
+                let a = self.rig.robot_from_sensor(i, s.a);
+                let b = self.rig.robot_from_sensor(i, s.b);
                 (one_segment_center(a, b, r), EstimateMode::One, None)
             }
             _ => (None, EstimateMode::Hold, None),
@@ -478,9 +478,9 @@ mod tests {
         // Eq (7) agrees with O_cam = p + Rot(theta) (0, R) for an arbitrary case.
         let pose = Pose::new(0.3, -0.2, 0.8);
         let c_r = [0.25, 1.4];
-        let c_ref = pose.to_global(c_r);
+        let c_ref = pose.point_in_world(c_r);
         let o = ocam_global(c_ref, 1.0, pose.theta, c_r);
-        let want = pose.to_global([0.0, 1.0]);
+        let want = pose.point_in_world([0.0, 1.0]);
         assert!((o[0] - want[0]).abs() < 1e-12 && (o[1] - want[1]).abs() < 1e-12);
     }
 
@@ -500,8 +500,8 @@ mod tests {
         let pose = Pose::new(1.7, 0.9, 0.4);
         let c_g = [2.0, 2.0];
         let r = 1.0;
-        let c_r = pose.to_robot(c_g);
-        let ocam = pose.to_global([0.0, r]);
+        let c_r = pose.point_in_robot(c_g);
+        let ocam = pose.point_in_world([0.0, r]);
         let a = tracking_errors(c_r, r, 0.1);
         let b = tracking_errors_global(c_g, ocam, pose.theta, 0.1);
         for k in 0..3 {
@@ -618,8 +618,8 @@ mod tests {
             let pose = Pose::new(x, y, th);
             let rig = SensorRig::new(&Sensors::default(), 1.0);
             // {Ci} -> {R} -> {G} -> {R} -> {Ci} is the identity.
-            let g = pose.to_global(rig.sensor_to_robot(i, q));
-            let back = rig.robot_to_sensor(i, pose.to_robot(g));
+            let g = pose.point_in_world(rig.robot_from_sensor(i, q));
+            let back = rig.sensor_from_robot(i, pose.point_in_robot(g));
             prop_assert!((back[0] - q[0]).abs() < 1e-9 && (back[1] - q[1]).abs() < 1e-9);
         }
     }

@@ -3,13 +3,16 @@
 //!
 //! One module per pipeline stage; each stage takes and returns plain data:
 //! `config` -> `track` -> `plant` -> `render` -> `vision` -> `estimate` -> `control` -> `output`,
-//! driven by the fixed-rate loop in `sim`.
+//! driven by the fixed-rate loop in `sim`. Two leaf modules hold what every stage shares:
+//! `geometry` (frames, poses, the sensor rig, the circle) and `pixy2` (the camera's fixed sizes).
 
 pub mod config;
 pub mod control;
 pub mod estimate;
 pub mod faults;
+pub mod geometry;
 pub mod output;
+pub mod pixy2;
 pub mod plant;
 pub mod render;
 pub mod run;

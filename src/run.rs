@@ -4,14 +4,15 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::config::Scenario;
+use crate::geometry::Circle;
 use crate::output::compose::{compose_frame, InsetOverlay};
 use crate::output::log::{CsvLog, LogRow, OutputError};
 use crate::output::plots;
 use crate::output::summary::{Metrics, Summary};
 use crate::output::video::{VideoError, VideoFormat, VideoWriter};
+use crate::render::AdapterPreference;
 use crate::scene::{Scene, SharedScene};
 use crate::sim::{SimError, Simulation, StageTimes};
-use crate::track::Circle;
 use crate::vision::{calib, Features};
 
 /// Failures of a run.
@@ -43,6 +44,9 @@ pub struct RunOptions {
     /// Set (e.g. by a Ctrl-C handler) to stop the run early: it ends cleanly with outcome
     /// `interrupted` and writes its summary, plots and the video so far.
     pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// The graphics adapter for rendered sensing and the video (the library never reads the
+    /// environment; the CLI's `--adapter` or `PIXYTRACK_ADAPTER` fills this).
+    pub adapter: AdapterPreference,
 }
 
 impl RunOptions {
@@ -53,6 +57,7 @@ impl RunOptions {
             plots: false,
             video: None,
             stop: None,
+            adapter: AdapterPreference::Auto,
         }
     }
 }
@@ -64,6 +69,7 @@ impl Default for RunOptions {
             plots: true,
             video: None,
             stop: None,
+            adapter: AdapterPreference::Auto,
         }
     }
 }
@@ -170,10 +176,11 @@ impl Video {
         sim: &Simulation,
         path: &std::path::Path,
         fmt: VideoFormat,
+        adapter: AdapterPreference,
     ) -> Result<Self, RunError> {
         let scene = match sim.sensing().scene() {
             Some(s) => s,
-            None => Scene::new(sc)?.shared(),
+            None => Scene::new(sc, adapter)?.shared(),
         };
         let [w, h] = sc.render.overview_resolution;
         let fps = sc.render.video_fps;
@@ -333,7 +340,7 @@ pub fn run(
     mut on_row: impl FnMut(&LogRow),
 ) -> Result<RunReport, RunError> {
     let start = Instant::now();
-    let mut sim = Simulation::new(sc)?;
+    let mut sim = Simulation::new(sc, opts.adapter)?;
     let mut log = match &opts.out_dir {
         Some(d) => {
             std::fs::create_dir_all(d).map_err(|e| OutputError::io(d, e))?;
@@ -344,7 +351,7 @@ pub fn run(
     let mut video = match (&opts.out_dir, opts.video) {
         (Some(d), Some(fmt)) => {
             let path = d.join(format!("video.{}", fmt.extension()));
-            match Video::open(sc, &sim, &path, fmt) {
+            match Video::open(sc, &sim, &path, fmt, opts.adapter) {
                 Ok(v) => Some(v),
                 // Ideal sensing needs no GPU: without one, the run goes on without a video.
                 Err(RunError::Render(e)) => {
@@ -356,7 +363,7 @@ pub fn run(
         }
         _ => None,
     };
-    let footprint = crate::track::SensorRig::of(sc).footprint;
+    let footprint = crate::geometry::SensorRig::of(sc).footprint;
     let mut rows = Vec::with_capacity((sc.duration * sc.controller.rate) as usize + 2);
     let stopped = || {
         opts.stop
@@ -422,16 +429,17 @@ pub fn run(
 }
 
 /// Renders the three Pixy2 views and the overview at each of `times` (s, ascending) of a
-/// scenario's run: the run is simulated (its own plant and sensing) up to each time. Names
-/// are `t{T}-pixy1` .. `t{T}-pixy3` and `t{T}-overview`.
+/// scenario's run: the run is simulated (its own plant and sensing) up to each time, on the
+/// adapter `adapter` picks. Names are `t{T}-pixy1` .. `t{T}-pixy3` and `t{T}-overview`.
 pub fn render_frames(
     sc: &Scenario,
     times: &[f64],
+    adapter: AdapterPreference,
 ) -> Result<Vec<(String, image::RgbaImage)>, RunError> {
-    let mut sim = Simulation::new(sc)?;
+    let mut sim = Simulation::new(sc, adapter)?;
     let scene = match sim.sensing().scene() {
         Some(s) => s,
-        None => Scene::new(sc)?.shared(),
+        None => Scene::new(sc, adapter)?.shared(),
     };
     let mut out = Vec::new();
     let mut sorted = times.to_vec();

@@ -8,13 +8,13 @@ use std::sync::{Arc, Mutex};
 
 use image::RgbaImage;
 
-use crate::config::{FaultKind, OcclusionShape, OverviewMode, Scenario, Sensors};
+use crate::config::{FaultKind, OcclusionShape, OverviewMode, Scenario};
 use crate::faults::{apply_pixel_effects, FaultSet};
+use crate::geometry::{Circle, Pose, SensorRig};
 use crate::render::{
     AdapterInfo, AdapterPreference, FloorImage, FloorSpec, Overlay, OverviewCamera, PixyCamera,
     RenderError, Renderer, RobotDraw,
 };
-use crate::track::{Circle, Pose, SensorRig};
 
 /// A scene shared by the camera sensing and the video writer of one run.
 pub type SharedScene = Arc<Mutex<Scene>>;
@@ -32,7 +32,6 @@ pub struct Scene {
     floor_size: [f64; 2],
     applied: Vec<usize>,
     rig: SensorRig,
-    sensors: Sensors,
     circle: Circle,
     floor_rgb: [u8; 3],
     line_rgb: [u8; 3],
@@ -50,14 +49,8 @@ impl std::fmt::Debug for Scene {
 }
 
 impl Scene {
-    /// Builds the floor and opens the GPU (adapter from `PIXYTRACK_ADAPTER`, default auto).
-    pub fn new(sc: &Scenario) -> Result<Self, RenderError> {
-        let pref = AdapterPreference::from_env()?;
-        Self::with_adapter(sc, pref)
-    }
-
-    /// As [`Scene::new`] with an explicit adapter preference.
-    pub fn with_adapter(sc: &Scenario, pref: AdapterPreference) -> Result<Self, RenderError> {
+    /// Builds the floor of a scenario and opens the GPU on the adapter `adapter` picks.
+    pub fn new(sc: &Scenario, adapter: AdapterPreference) -> Result<Self, RenderError> {
         let base_floor = base_floor(sc)?;
         let floor_size = base_floor.extent();
         let faults = FaultSet::new(sc);
@@ -65,10 +58,10 @@ impl Scene {
             size: floor_size,
             image: base_floor.clone(),
         };
-        let renderer = Renderer::new(pref, &spec)?;
+        let renderer = Renderer::new(adapter, &spec)?;
         let ch = &sc.chassis;
         let robot = RobotDraw {
-            pose: [0.0; 3],
+            pose: Pose::default(),
             chassis: ch.size,
             wheel_radius: sc.robot.wheel_radius,
             half_track: sc.robot.half_track,
@@ -89,7 +82,6 @@ impl Scene {
             floor_size,
             applied: Vec::new(),
             rig: SensorRig::of(sc),
-            sensors: sc.sensors.clone(),
             circle: Circle::from_track(&sc.track),
             floor_rgb: sc.floor.color,
             line_rgb: sc.floor.line_color,
@@ -114,6 +106,13 @@ impl Scene {
     /// The sensor rig.
     pub fn rig(&self) -> &SensorRig {
         &self.rig
+    }
+
+    /// The renderer under the scene, for views a run does not make (cameras with hand-made
+    /// overlays, debug renders). A floor set through it stays until the set of active floor
+    /// faults next changes.
+    pub fn renderer_mut(&mut self) -> &mut Renderer {
+        &mut self.renderer
     }
 
     /// Redraws the floor when the set of active floor faults changes at time `t`.
@@ -181,13 +180,13 @@ impl Scene {
         Ok(())
     }
 
-    /// The three Pixy2 cameras at a pose, with the lens faults active at `t`.
+    /// The three Pixy2 cameras of the rig at a pose ({G}), with the lens faults active at `t`.
     pub fn cameras(&self, pose: &Pose, t: f64) -> [PixyCamera; 3] {
-        let s = &self.sensors;
-        let [w, h] = [f64::from(s.resolution[0]), f64::from(s.resolution[1])];
-        std::array::from_fn(|i| {
-            let l = pose.to_global(self.rig.lens[i]);
-            let mut overlays = Vec::new();
+        let resolution = self.rig.resolution;
+        let [w, h] = resolution.map(f64::from);
+        let mut cams = PixyCamera::from_rig(&self.rig, pose);
+        for (i, cam) in cams.iter_mut().enumerate() {
+            let overlays = &mut cam.overlays;
             for (_, f) in self.faults.active(t) {
                 match f.kind {
                     FaultKind::LensOcclusion {
@@ -208,7 +207,7 @@ impl Scene {
                                 Overlay::band(
                                     c[1] - half,
                                     c[1] + half,
-                                    s.resolution[0],
+                                    resolution[0],
                                     OCCLUSION_RGB,
                                 )
                             }
@@ -229,14 +228,8 @@ impl Scene {
                     _ => {}
                 }
             }
-            PixyCamera {
-                lens: [l[0], l[1], s.height],
-                yaw: pose.theta,
-                fov_deg: s.fov_deg,
-                resolution: s.resolution,
-                overlays,
-            }
-        })
+        }
+        cams
     }
 
     /// Renders the three Pixy2 views at a pose and time, with every visual fault applied
@@ -262,7 +255,7 @@ impl Scene {
         self.update_floor(t)?;
         let cams = self.cameras(pose, t);
         let robot = RobotDraw {
-            pose: [pose.x, pose.y, pose.theta],
+            pose: *pose,
             footprints: cams.iter().map(PixyCamera::footprint_corners).collect(),
             ..self.robot.clone()
         };

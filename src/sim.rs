@@ -10,10 +10,11 @@ use serde::Serialize;
 use crate::config::Scenario;
 use crate::control::{smc, wheel_command, SmcOutput, SmcParams, WheelCommand};
 use crate::estimate::true_errors;
+use crate::geometry::Pose;
 use crate::output::log::LogRow;
 use crate::plant::{self, Plant, PlantError};
+use crate::render::AdapterPreference;
 use crate::sensing::{self, Reading, Sensing, SensingError};
-use crate::track::Pose;
 
 /// Failures that stop a run before it starts (bad setup); run-time failures of the robot
 /// (leaving the floor, divergence) end the run cleanly with an outcome instead.
@@ -98,10 +99,11 @@ fn tick_step(k: u64, rate: f64, dt: f64) -> u64 {
 }
 
 impl Simulation {
-    /// Sets up the plant and sensing of a scenario at its start pose.
-    pub fn new(sc: &Scenario) -> Result<Self, SimError> {
+    /// Sets up the plant and sensing of a scenario at its start pose; rendered sensing opens
+    /// its GPU on the adapter `adapter` picks.
+    pub fn new(sc: &Scenario, adapter: AdapterPreference) -> Result<Self, SimError> {
         let plant = plant::create(sc)?;
-        let sensing = sensing::create(sc)?;
+        let sensing = sensing::create(sc, adapter)?;
         Ok(Self::with_parts(sc, plant, sensing))
     }
 
@@ -294,7 +296,7 @@ impl Simulation {
         let st = self.plant.state();
         let pose = st.pose;
         let (e_true, _) = true_errors(&pose, self.sc.track.center, self.sc.track.radius);
-        let ocam = pose.to_global([0.0, self.sc.track.radius]);
+        let ocam = pose.point_in_world([0.0, self.sc.track.radius]);
         LogRow {
             t: self.time(),
             x: pose.x,
@@ -380,7 +382,7 @@ mod tests {
             duration: 1.0,
             ..Scenario::default()
         };
-        let mut sim = Simulation::new(&sc).unwrap();
+        let mut sim = Simulation::new(&sc, AdapterPreference::Auto).unwrap();
         let rows = sim.run_to_end().unwrap();
         // Ticks at k / 60 s for k = 0..=60.
         assert_eq!(rows.len(), 61);

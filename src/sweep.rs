@@ -507,8 +507,8 @@ impl RunRow {
     }
 }
 
-/// Runs one sweep index (never fails: a failure is an `error` row).
-pub fn run_one(sweep: &Sweep, index: usize) -> RunRow {
+/// Runs one sweep index with `opts` (in memory; never fails: a failure is an `error` row).
+pub fn run_one(sweep: &Sweep, index: usize, opts: &RunOptions) -> RunRow {
     let spec = sweep.spec(index);
     let error_row = |msg: String| RunRow {
         index,
@@ -528,8 +528,7 @@ pub fn run_one(sweep: &Sweep, index: usize) -> RunRow {
         Ok(sc) => sc,
         Err(e) => return error_row(e.to_string()),
     };
-    let opts = RunOptions::in_memory();
-    match run(&sc, &opts, |_| {}) {
+    match run(&sc, opts, |_| {}) {
         Ok(r) => {
             let s = r.summary;
             RunRow {
@@ -551,12 +550,17 @@ pub fn run_one(sweep: &Sweep, index: usize) -> RunRow {
     }
 }
 
-/// Runs the given indices in parallel (rayon); `tick` is called as each run ends.
-pub fn run_indices(sweep: &Sweep, indices: &[usize], tick: &(dyn Fn() + Sync)) -> Vec<RunRow> {
+/// Runs the given indices in parallel (rayon) with `opts`; `tick` is called as each run ends.
+pub fn run_indices(
+    sweep: &Sweep,
+    indices: &[usize],
+    opts: &RunOptions,
+    tick: &(dyn Fn() + Sync),
+) -> Vec<RunRow> {
     let mut rows: Vec<RunRow> = indices
         .par_iter()
         .map(|&i| {
-            let r = run_one(sweep, i);
+            let r = run_one(sweep, i, opts);
             tick();
             r
         })

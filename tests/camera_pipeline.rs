@@ -2,10 +2,11 @@
 //! software adapter. Tolerances are stated with what was measured when they were set.
 
 use pixytrack::config::Scenario;
+use pixytrack::geometry::{Pose, SensorRig};
+use pixytrack::render::AdapterPreference;
 use pixytrack::run::{run, RunOptions, RunReport};
 use pixytrack::scene::Scene;
 use pixytrack::sensing::GeometricSensing;
-use pixytrack::track::{Pose, SensorRig};
 use pixytrack::vision::{calib, Extractor, WorkingImage};
 
 fn opts() -> RunOptions {
@@ -28,7 +29,7 @@ fn run_with(name: &str, sets: &[&str]) -> RunReport {
 #[test]
 fn rendered_vectors_agree_with_geometric_segments() {
     let sc = Scenario::builtin("paper-fig5", &[]).unwrap();
-    let mut scene = Scene::new(&sc).unwrap();
+    let mut scene = Scene::new(&sc, AdapterPreference::from_env().unwrap()).unwrap();
     let geo = GeometricSensing::new(&sc);
     let rig = SensorRig::of(&sc);
     let phi: f64 = -1.2;

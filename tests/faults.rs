@@ -3,10 +3,11 @@
 
 use image::RgbaImage;
 use pixytrack::config::Scenario;
+use pixytrack::geometry::Pose;
 use pixytrack::render::golden::{self, GoldenMode, Tolerance};
+use pixytrack::render::AdapterPreference;
 use pixytrack::run::{run, RunOptions};
 use pixytrack::scene::Scene;
-use pixytrack::track::Pose;
 
 fn scenario(faults: &str, sets: &[&str]) -> Scenario {
     let text = format!(
@@ -28,7 +29,10 @@ fn on_circle(deg: f64) -> Pose {
 }
 
 fn views(sc: &Scenario, pose: &Pose, t: f64) -> [RgbaImage; 3] {
-    Scene::new(sc).unwrap().render_views(pose, t, 0).unwrap()
+    Scene::new(sc, AdapterPreference::from_env().unwrap())
+        .unwrap()
+        .render_views(pose, t, 0)
+        .unwrap()
 }
 
 fn differing(a: &RgbaImage, b: &RgbaImage) -> usize {

@@ -6,9 +6,9 @@
 //! derived columns except where those columns are what is checked (slip, mu).
 
 use pixytrack::config::{Scenario, Zone, ZoneShape};
+use pixytrack::geometry::Pose;
 use pixytrack::plant::{slip_ratio, Plant, RapierPlant, WheelJoints};
 use pixytrack::run::{run, RunOptions};
-use pixytrack::track::Pose;
 
 const G: f64 = 9.81;
 
@@ -27,7 +27,7 @@ fn encoder_angles(p: &dyn Plant, cpr: u32) -> [f64; 2] {
 }
 
 fn unwrap_delta(a: f64, b: f64) -> f64 {
-    pixytrack::track::wrap_angle(b - a)
+    pixytrack::geometry::wrap_angle(b - a)
 }
 
 const KINDS: [WheelJoints; 2] = [WheelJoints::Impulse, WheelJoints::Multibody];
@@ -273,8 +273,8 @@ fn friction_zone_changes_slip_only_inside() {
         p.set_wheel_targets(alpha * t, alpha * t);
         p.step(dt).unwrap();
         let st = p.state();
-        let right = st.pose.to_global([0.0, -b]);
-        let left = st.pose.to_global([0.0, b]);
+        let right = st.pose.point_in_world([0.0, -b]);
+        let left = st.pose.point_in_world([0.0, b]);
         assert!(!near.contains(left), "the left wheel reached the patch");
         assert!(
             (st.mu[1] - 0.8).abs() < 1e-6,

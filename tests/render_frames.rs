@@ -1,5 +1,6 @@
-//! Frame behaviour: determinism (within and across processes), overlays, floor sources and
-//! updates, and clean errors on bad input or a missing adapter.
+//! Frame behaviour: determinism of the scene a run renders through (within and across
+//! processes), overlays, floor sources and updates, and clean errors on bad input or a missing
+//! adapter. Renderer-level checks take the scene's own cameras and renderer.
 
 mod render_common;
 
@@ -9,8 +10,10 @@ use std::process::Command;
 use image::{Rgba, RgbaImage};
 use pixytrack::render::{
     AdapterPreference, FloorImage, FloorSpec, GpuContext, Overlay, OverlayBlend, OverlayShape,
-    OverviewCamera, PixyCamera, RenderError, Renderer, RobotDraw, PAPER_FLOOR_RGB, PAPER_LINE_RGB,
+    OverviewCamera, PixyCamera, RenderError, Renderer, RobotDraw,
 };
+use pixytrack::run::{run, RunOptions};
+use pixytrack::scene::Scene;
 use render_common::*;
 
 /// Environment variable telling a child copy of this test binary what to do.
@@ -33,28 +36,31 @@ fn run_child(name: &str, env: &[(&str, &str)]) -> std::process::Output {
     cmd.output().unwrap()
 }
 
-fn start_frames(r: &mut Renderer) -> (Vec<RgbaImage>, RgbaImage) {
-    let cams = cams(start_pose());
-    let pixy = r.render_pixy(&cams).unwrap().to_vec();
-    let robot = RobotDraw::with_cameras(start_pose(), &cams);
-    let ov = r
-        .render_overview(&OverviewCamera::default(), &robot)
-        .unwrap();
+fn start_frames(s: &mut Scene) -> (Vec<RgbaImage>, RgbaImage) {
+    let pixy = s.render_views(&start_pose(), 0.0, 0).unwrap().to_vec();
+    let ov = s.render_overview(&start_pose(), 0.0).unwrap();
     (pixy, ov)
 }
 
 #[test]
 fn frames_are_byte_identical_across_renders() {
-    let mut r = renderer();
-    let (a_pixy, a_ov) = start_frames(&mut r);
-    // Something else in between: state of the previous frame must not leak.
-    let other = cams(rotated_pose());
-    let b = r.render_pixy(&other).unwrap();
+    let mut s = scene();
+    let (a_pixy, a_ov) = start_frames(&mut s);
+    // Something else in between: state of the previous frame must not leak, nor that of an
+    // overview of another size.
+    let b = s.render_views(&rotated_pose(), 0.0, 1).unwrap();
     let follow = OverviewCamera::follow([320, 240]);
-    let robot = RobotDraw::with_cameras(rotated_pose(), &other);
-    let f1 = r.render_overview(&follow, &robot).unwrap();
-    let (a2_pixy, a2_ov) = start_frames(&mut r);
-    let f2 = r.render_overview(&follow, &robot).unwrap();
+    let robot = RobotDraw {
+        pose: rotated_pose(),
+        footprints: cams(rotated_pose())
+            .iter()
+            .map(PixyCamera::footprint_corners)
+            .collect(),
+        ..RobotDraw::default()
+    };
+    let f1 = s.renderer_mut().render_overview(&follow, &robot).unwrap();
+    let (a2_pixy, a2_ov) = start_frames(&mut s);
+    let f2 = s.renderer_mut().render_overview(&follow, &robot).unwrap();
     assert!(a_pixy == a2_pixy, "Pixy2 views differ between two renders");
     assert!(a_ov == a2_ov, "overview differs between two renders");
     assert!(f1 == f2, "follow overview differs between two renders");
@@ -70,8 +76,7 @@ fn child_dump_frames() {
     let Ok(out) = std::env::var(CHILD) else {
         return;
     };
-    let mut r = renderer();
-    let (pixy, ov) = start_frames(&mut r);
+    let (pixy, ov) = start_frames(&mut scene());
     let mut bytes = Vec::new();
     for img in pixy.iter().chain(std::iter::once(&ov)) {
         bytes.extend_from_slice(img.as_raw());
@@ -90,7 +95,7 @@ fn frames_are_byte_identical_across_processes() {
         String::from_utf8_lossy(&out.stderr)
     );
     let theirs = std::fs::read(&path).unwrap();
-    let (pixy, ov) = start_frames(&mut renderer());
+    let (pixy, ov) = start_frames(&mut scene());
     let mut ours = Vec::new();
     for img in pixy.iter().chain(std::iter::once(&ov)) {
         ours.extend_from_slice(img.as_raw());
@@ -116,7 +121,7 @@ fn shape_distance(shape: &OverlayShape, p: [f64; 2]) -> f64 {
 
 #[test]
 fn overlays_change_only_the_pixels_they_cover() {
-    let base_cams = cams(on_circle_pose());
+    let base_cams = scene().cameras(&on_circle_pose(), 0.0);
     let mut with = base_cams.clone();
     // Camera 1: an opaque blob cut by the bottom edge (must not spill into camera 2's rows).
     with[0]
@@ -141,9 +146,9 @@ fn overlays_change_only_the_pixels_they_cover() {
         .overlays
         .push(Overlay::glare([250.0, 60.0], 30.0, 0.8));
 
-    let mut r = renderer();
-    let base = r.render_pixy(&base_cams).unwrap();
-    let over = r.render_pixy(&with).unwrap();
+    let mut s = scene();
+    let base = s.renderer_mut().render_pixy(&base_cams).unwrap();
+    let over = s.renderer_mut().render_pixy(&with).unwrap();
     for k in 0..3 {
         let (b, o) = (&base[k], &over[k]);
         let mut changed_inside = 0;
@@ -191,7 +196,7 @@ fn overlays_change_only_the_pixels_they_cover() {
 
 #[test]
 fn glare_adds_light() {
-    let base_cams = cams(on_circle_pose());
+    let base_cams = scene().cameras(&on_circle_pose(), 0.0);
     let mut with = base_cams.clone();
     // Camera 2 is centred on the line: light is added on paint and floor alike.
     with[1]
@@ -200,9 +205,9 @@ fn glare_adds_light() {
     with[2]
         .overlays
         .push(Overlay::glare([158.0, 104.0], 60.0, 1.0));
-    let mut r = renderer();
-    let base = r.render_pixy(&base_cams).unwrap();
-    let over = r.render_pixy(&with).unwrap();
+    let mut s = scene();
+    let base = s.renderer_mut().render_pixy(&base_cams).unwrap();
+    let over = s.renderer_mut().render_pixy(&with).unwrap();
     let smoothstep = |e0: f64, e1: f64, v: f64| {
         let t = ((v - e0) / (e1 - e0)).clamp(0.0, 1.0);
         t * t * (3.0 - 2.0 * t)
@@ -227,15 +232,15 @@ fn glare_adds_light() {
 
 #[test]
 fn overlays_on_one_camera_leave_the_others_alone() {
-    let base_cams = cams(on_circle_pose());
+    let base_cams = scene().cameras(&on_circle_pose(), 0.0);
     let mut with = base_cams.clone();
     // A large blob that would cover camera 2's rows if it were not clipped to camera 1.
     with[0]
         .overlays
         .push(Overlay::blob([158.0, 208.0], 150.0, [255, 0, 0]));
-    let mut r = renderer();
-    let base = r.render_pixy(&base_cams).unwrap();
-    let over = r.render_pixy(&with).unwrap();
+    let mut s = scene();
+    let base = s.renderer_mut().render_pixy(&base_cams).unwrap();
+    let over = s.renderer_mut().render_pixy(&with).unwrap();
     assert!(base[0] != over[0]);
     assert!(base[1] == over[1], "camera 2 changed");
     assert!(base[2] == over[2], "camera 3 changed");
@@ -265,7 +270,8 @@ fn missing_floor_png_is_a_clean_error() {
 
 #[test]
 fn bad_camera_input_is_an_error_not_a_panic() {
-    let mut r = renderer();
+    let mut s = scene();
+    let r = s.renderer_mut();
     let mut c = cams(start_pose());
     c[1].resolution = [0, 208];
     let err = r.render_pixy(&c).unwrap_err();
@@ -343,13 +349,14 @@ fn user_png_floor_is_north_up() {
 #[test]
 fn painted_floor_region_update_matches_a_full_upload() {
     // 4 m at 4 mm per texel: 1000 x 1000 texels, a mip chain with odd sizes.
+    let (sc, track) = (scenario(), circle());
     let spec = FloorSpec::circle(
-        [4.0, 4.0],
-        CENTER,
-        RADIUS,
-        LINE_WIDTH,
-        PAPER_FLOOR_RGB,
-        PAPER_LINE_RGB,
+        sc.floor.size,
+        track.center,
+        track.radius,
+        track.line_width,
+        sc.floor.color,
+        sc.floor.line_color,
         0.004,
     )
     .unwrap();
@@ -362,12 +369,12 @@ fn painted_floor_region_update_matches_a_full_upload() {
     // A gap of +-3 deg of arc under camera 2 (at polar angle -60 deg).
     let mut painted: FloorImage = spec.image.clone();
     let rect = painted.paint_ring_arc(
-        CENTER,
-        RADIUS,
-        LINE_WIDTH + 0.01,
+        track.center,
+        track.radius,
+        track.line_width + 0.01,
         (-63f64).to_radians(),
         (-57f64).to_radians(),
-        PAPER_FLOOR_RGB,
+        sc.floor.color,
         1.0,
     );
     r.update_floor_region(&painted, rect).unwrap();
@@ -440,13 +447,14 @@ fn no_adapter_is_one_clear_line() {
 
 #[test]
 fn floor_larger_than_the_texture_limit_uses_a_coarser_level() {
+    let (sc, track) = (scenario(), circle());
     let spec = FloorSpec::circle(
-        [4.0, 4.0],
-        CENTER,
-        RADIUS,
-        LINE_WIDTH,
-        PAPER_FLOOR_RGB,
-        PAPER_LINE_RGB,
+        sc.floor.size,
+        track.center,
+        track.radius,
+        track.line_width,
+        sc.floor.color,
+        sc.floor.line_color,
         0.004,
     )
     .unwrap();
@@ -463,4 +471,72 @@ fn floor_larger_than_the_texture_limit_uses_a_coarser_level() {
     assert!(!row.is_empty());
     let centre = row.iter().map(|&x| f64::from(x) + 0.5).sum::<f64>() / row.len() as f64;
     assert!((centre - 158.0).abs() <= 1.0, "band centred at {centre}");
+}
+
+/// The backend a run reports in its summary, run in memory on `adapter`.
+fn run_backend(adapter: AdapterPreference) -> String {
+    let sc = golden_scenario_with(&["duration=0.1"]);
+    let opts = RunOptions {
+        adapter,
+        ..RunOptions::in_memory()
+    };
+    let report = run(&sc, &opts, |_| {}).unwrap_or_else(|e| panic!("{e}"));
+    report
+        .summary
+        .adapter
+        .expect("camera sensing reports its adapter")["backend"]
+        .as_str()
+        .expect("a backend name")
+        .to_string()
+}
+
+/// The backend `pixytrack run` reports with `args` and `PIXYTRACK_ADAPTER` set to `env`.
+fn cli_backend(args: &[&str], env: Option<&str>) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_pixytrack"));
+    cmd.args([
+        "run",
+        "--set",
+        "duration=0.1",
+        "--no-video",
+        "--no-plots",
+        "-q",
+    ])
+    .args(args)
+    .arg("--out")
+    .arg(dir.path());
+    match env {
+        Some(v) => cmd.env(pixytrack::render::ADAPTER_ENV, v),
+        None => cmd.env_remove(pixytrack::render::ADAPTER_ENV),
+    };
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(dir.path().join("summary.json")).unwrap();
+    let s: serde_json::Value = serde_json::from_str(&text).unwrap();
+    s["adapter"]["backend"].as_str().unwrap().to_string()
+}
+
+#[test]
+fn the_adapter_choice_travels_as_a_value() {
+    // Only where both software adapters exist (Mesa's lavapipe and llvmpipe GL).
+    if GpuContext::new(AdapterPreference::Lavapipe).is_err()
+        || GpuContext::new(AdapterPreference::Gl).is_err()
+    {
+        eprintln!("skipped: lavapipe and GL are not both available");
+        return;
+    }
+    // Through the library: the run's options reach the scene of its camera sensing.
+    assert_eq!(run_backend(AdapterPreference::Gl), "gl");
+    assert_eq!(run_backend(AdapterPreference::Lavapipe), "vulkan");
+    // Through the CLI: the flag, else the environment variable (read once there).
+    assert_eq!(cli_backend(&["--adapter", "gl"], None), "gl");
+    assert_eq!(cli_backend(&[], Some("gl")), "gl");
+    assert_eq!(
+        cli_backend(&["--adapter", "lavapipe"], Some("gl")),
+        "vulkan"
+    );
 }

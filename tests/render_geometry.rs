@@ -1,11 +1,14 @@
-//! Geometry of the rendered Pixy2 views against the analytic projection of the circle.
+//! Geometry of the rendered Pixy2 views (rendered through the scene a run uses) against the
+//! analytic projection of the circle.
 //!
-//! The projection here is written out from DESIGN.md's conventions on purpose, not taken from
-//! the library: a pinhole at height h looking straight down, footprint w = 2 h tan 30 deg across
-//! image x, l = 2 h tan 20 deg along image y, image x to the right = -y_R, image y down = -x_R.
+//! The projection here is written out from ARCHITECTURE.md's conventions on purpose, not taken
+//! from the library: a pinhole at height h looking straight down, footprint w = 2 h tan 30 deg
+//! across image x, l = 2 h tan 20 deg along image y, image x to the right = -y_R, image y down
+//! = -x_R.
 
 mod render_common;
 
+use pixytrack::geometry::Pose;
 use pixytrack::render::PixyCamera;
 use render_common::*;
 
@@ -24,13 +27,14 @@ fn pixel_to_world(lens: [f64; 3], yaw: f64, px: f64, py: f64) -> [f64; 2] {
     [lens[0] + c * xr - s * yr, lens[1] + s * xr + c * yr]
 }
 
-/// Where along the row through pixel centres y = `py` the circle of radius `r` about CENTER is
+/// Where along the row through pixel centres y = `py` the circle of radius `r` about the track's centre is
 /// crossed, px (both roots, unsorted, if any).
 fn row_crossings(cam: &PixyCamera, py: f64, r: f64) -> Vec<f64> {
     let p0 = pixel_to_world(cam.lens, cam.yaw, 0.0, py);
     let p1 = pixel_to_world(cam.lens, cam.yaw, 1.0, py);
     let d = [p1[0] - p0[0], p1[1] - p0[1]];
-    let f = [p0[0] - CENTER[0], p0[1] - CENTER[1]];
+    let center = circle().center;
+    let f = [p0[0] - center[0], p0[1] - center[1]];
     let a = d[0] * d[0] + d[1] * d[1];
     let b = 2.0 * (f[0] * d[0] + f[1] * d[1]);
     let c = f[0] * f[0] + f[1] * f[1] - r * r;
@@ -44,8 +48,9 @@ fn row_crossings(cam: &PixyCamera, py: f64, r: f64) -> Vec<f64> {
 
 /// Analytic band edges (left, right) in the row, px, if the whole band lies well inside.
 fn analytic_band(cam: &PixyCamera, py: f64) -> Option<(f64, f64)> {
-    let inner = row_crossings(cam, py, RADIUS - LINE_WIDTH / 2.0);
-    let outer = row_crossings(cam, py, RADIUS + LINE_WIDTH / 2.0);
+    let c = circle();
+    let inner = row_crossings(cam, py, c.radius - c.line_width / 2.0);
+    let outer = row_crossings(cam, py, c.radius + c.line_width / 2.0);
     let inside = |v: &f64| *v > 4.0 && *v < W - 4.0;
     let ins: Vec<f64> = inner.into_iter().filter(inside).collect();
     let outs: Vec<f64> = outer.into_iter().filter(inside).collect();
@@ -82,21 +87,18 @@ fn luminance(img: &image::RgbaImage, x: u32, y: u32) -> f64 {
 
 /// Checks every usable row of every camera; returns (rows checked, worst centre error px,
 /// worst width error px, worst radial width error m).
-fn check_pose(name: &str, pose: [f64; 3]) -> (usize, f64, f64, f64) {
-    let cams = cams(pose);
-    let imgs = renderer().render_pixy(&cams).unwrap();
-    let floor = f64::from(
-        pixytrack::render::PAPER_FLOOR_RGB
-            .iter()
-            .map(|&v| u32::from(v))
-            .sum::<u32>(),
-    ) / 3.0;
-    let line = f64::from(
-        pixytrack::render::PAPER_LINE_RGB
-            .iter()
-            .map(|&v| u32::from(v))
-            .sum::<u32>(),
-    ) / 3.0;
+fn check_pose(name: &str, pose: Pose) -> (usize, f64, f64, f64) {
+    let (cams, imgs) = {
+        let mut s = scene();
+        (
+            s.cameras(&pose, 0.0),
+            s.render_views(&pose, 0.0, 0).unwrap(),
+        )
+    };
+    let grey = |rgb: [u8; 3]| f64::from(rgb.iter().map(|&v| u32::from(v)).sum::<u32>()) / 3.0;
+    let floor = grey(scenario().floor.color);
+    let line = grey(scenario().floor.line_color);
+    let (center, line_width) = (circle().center, circle().line_width);
     let (mut rows, mut worst_c, mut worst_w, mut worst_r) = (0usize, 0f64, 0f64, 0f64);
     for (k, (cam, img)) in cams.iter().zip(imgs.iter()).enumerate() {
         let mut cam_rows = 0;
@@ -117,9 +119,9 @@ fn check_pose(name: &str, pose: [f64; 3]) -> (usize, f64, f64, f64) {
             // Width in metres: the radial distance between the measured edges.
             let r = |px: f64| {
                 let p = pixel_to_world(cam.lens, cam.yaw, px, py);
-                (p[0] - CENTER[0]).hypot(p[1] - CENTER[1])
+                (p[0] - center[0]).hypot(p[1] - center[1])
             };
-            let dr = ((r(m1) - r(m0)).abs() - LINE_WIDTH).abs();
+            let dr = ((r(m1) - r(m0)).abs() - line_width).abs();
             assert!(
                 dc <= 1.0,
                 "{name} camera {}: row {y}: band centre {:.2} px vs analytic {:.2} px",
@@ -135,10 +137,10 @@ fn check_pose(name: &str, pose: [f64; 3]) -> (usize, f64, f64, f64) {
                 a1 - a0
             );
             // One pixel along the row is w / 316 m.
-            let px_m = 2.0 * HEIGHT * 30f64.to_radians().tan() / W;
+            let px_m = 2.0 * cam.lens[2] * 30f64.to_radians().tan() / W;
             assert!(
                 dr <= px_m,
-                "{name} camera {}: row {y}: line width {:.4} m vs {LINE_WIDTH} m",
+                "{name} camera {}: row {y}: line width {:.4} m vs {line_width} m",
                 k + 1,
                 (r(m1) - r(m0)).abs()
             );
@@ -174,8 +176,7 @@ fn band_5cm_left_of_the_circle() {
     assert!(rows > 0);
     // Sensor 2 sits 5 cm inside the circle: the line is about 5 cm to its right,
     // 0.05 / (2 h tan 30 / 316) = 30 px right of the image centre.
-    let cams = cams(left_5cm_pose());
-    let img = &renderer().render_pixy(&cams).unwrap()[1];
+    let img = &scene().render_views(&left_5cm_pose(), 0.0, 0).unwrap()[1];
     let mid = 104;
     let dark: Vec<f64> = (0..img.width())
         .filter(|&x| img.get_pixel(x, mid).0[0] < 120)

@@ -1,17 +1,18 @@
 //! Golden frames of the paper-fig5 set-up: the three Pixy2 views and the overview for a few
-//! fixed poses, compared with `tests/golden/*.png` under `Tolerance::default()` (4/255 per
-//! channel on at most 0.2 % of the pixels). Regenerate with `UPDATE_GOLDEN=1 cargo test
-//! --release --test render_golden`; a missing golden fails.
+//! fixed poses, rendered through the scene a run uses (`Scene::render_views`,
+//! `Scene::render_overview`), compared with `tests/golden/*.png` under `Tolerance::default()`
+//! (4/255 per channel on at most 0.2 % of the pixels). Regenerate with `UPDATE_GOLDEN=1 cargo
+//! test --release --test render_golden`; a missing golden fails.
 
 mod render_common;
 
 use std::path::{Path, PathBuf};
 
 use image::RgbaImage;
+use pixytrack::geometry::Pose;
 use pixytrack::render::golden::{self, GoldenMode, Status, Tolerance};
-use pixytrack::render::{
-    AdapterPreference, FloorSpec, GpuContext, Overlay, OverviewCamera, Renderer, RobotDraw,
-};
+use pixytrack::render::{AdapterPreference, GpuContext, Overlay};
+use pixytrack::scene::Scene;
 use render_common::*;
 
 fn golden_dir() -> PathBuf {
@@ -21,8 +22,9 @@ fn golden_dir() -> PathBuf {
 }
 
 /// Named frames: NAME-pixy1..3 and NAME-overview for each pose, one follow view, and the
-/// three views with lens-fault overlays.
-fn frames(r: &mut Renderer) -> Vec<(String, RgbaImage)> {
+/// three views with lens-fault overlays. `scene` has the top-down overview, `follow` the
+/// follow overview.
+fn frames(scene: &mut Scene, follow: &mut Scene) -> Vec<(String, RgbaImage)> {
     let poses = [
         ("start", start_pose()),
         ("oncircle", on_circle_pose()),
@@ -30,32 +32,26 @@ fn frames(r: &mut Renderer) -> Vec<(String, RgbaImage)> {
     ];
     let mut out = Vec::new();
     for (name, pose) in poses {
-        let c = cams(pose);
-        let views = r.render_pixy(&c).unwrap();
+        let views = scene.render_views(&pose, 0.0, 0).unwrap();
         for (k, v) in views.into_iter().enumerate() {
             out.push((format!("{name}-pixy{}", k + 1), v));
         }
-        let robot = RobotDraw::with_cameras(pose, &c);
-        let ov = r
-            .render_overview(&OverviewCamera::default(), &robot)
-            .unwrap();
+        let ov = scene.render_overview(&pose, 0.0).unwrap();
         out.push((format!("{name}-overview"), ov));
     }
-    let c = cams(on_circle_pose());
-    let robot = RobotDraw::with_cameras(on_circle_pose(), &c);
-    let follow = r
-        .render_overview(&OverviewCamera::follow([640, 480]), &robot)
-        .unwrap();
-    out.push(("oncircle-follow".to_string(), follow));
-    // Lens faults: a blob on camera 1, a band on camera 2, glare on camera 3.
-    let mut c = cams(on_circle_pose());
+    let f = follow.render_overview(&on_circle_pose(), 0.0).unwrap();
+    out.push(("oncircle-follow".to_string(), f));
+    // Overlays of the renderer's own (a run makes them from lens faults, whose colours are
+    // fixed): a blob on camera 1, a band on camera 2, glare on camera 3, on the scene's cameras.
+    let mut c = scene.cameras(&on_circle_pose(), 0.0);
     c[0].overlays
         .push(Overlay::blob([100.0, 80.0], 30.0, [30, 25, 20]));
     c[1].overlays
         .push(Overlay::band(90.0, 120.0, 316, [15, 15, 15]));
     c[2].overlays
         .push(Overlay::glare([170.0, 100.0], 50.0, 0.7));
-    for (k, v) in r.render_pixy(&c).unwrap().into_iter().enumerate() {
+    let views = scene.renderer_mut().render_pixy(&c).unwrap();
+    for (k, v) in views.into_iter().enumerate() {
         out.push((format!("overlays-pixy{}", k + 1), v));
     }
     out
@@ -63,8 +59,7 @@ fn frames(r: &mut Renderer) -> Vec<(String, RgbaImage)> {
 
 #[test]
 fn golden_frames_match() {
-    let mut r = renderer();
-    let named = frames(&mut r);
+    let named = frames(&mut scene(), &mut follow_scene());
     let set: Vec<(&str, &RgbaImage)> = named.iter().map(|(n, i)| (n.as_str(), i)).collect();
     let mode = GoldenMode::from_env();
     let outcomes = golden::check_set(&set, &golden_dir(), &Tolerance::default(), mode).unwrap();
@@ -79,27 +74,28 @@ fn golden_frames_match() {
     assert!(
         failed.is_empty(),
         "golden frames differ on {}:\n{}",
-        r.adapter_info(),
+        scene().adapter(),
         failed.join("\n")
     );
 }
 
 #[test]
 fn tolerance_catches_a_one_pixel_shift() {
-    // A robot 1.6 mm (one Pixy2 pixel) to the side must fail against the unshifted frame;
+    // A robot one Pixy2 pixel (1.6 mm) to the side must fail against the unshifted frame;
     // the same frame must pass. Checked in a temporary folder, not against the goldens.
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("ref.png");
     let pose = on_circle_pose();
-    let px = 2.0 * HEIGHT * 30f64.to_radians().tan() / 316.0;
-    let shifted = [
-        pose[0] + px * pose[2].sin(),
-        pose[1] - px * pose[2].cos(),
-        pose[2],
-    ];
-    let mut r = renderer();
-    let a = r.render_pixy(&cams(pose)).unwrap();
-    let b = r.render_pixy(&cams(shifted)).unwrap();
+    let r = rig();
+    let px = r.footprint[0] / f64::from(r.resolution[0]);
+    let shifted = Pose::new(
+        pose.x + px * pose.theta.sin(),
+        pose.y - px * pose.theta.cos(),
+        pose.theta,
+    );
+    let mut s = scene();
+    let a = s.render_views(&pose, 0.0, 0).unwrap();
+    let b = s.render_views(&shifted, 0.0, 0).unwrap();
     golden::update(&a[1], &path).unwrap();
     let same = golden::compare(&a[1], &path, &Tolerance::default()).unwrap();
     assert_eq!(same.status, Status::Pass);
@@ -114,18 +110,19 @@ fn tolerance_catches_a_one_pixel_shift() {
 #[test]
 fn software_vulkan_and_gl_agree_within_tolerance() {
     // Only where both software adapters exist (Mesa's lavapipe and llvmpipe GL).
-    let (Ok(vk), Ok(gl)) = (
-        GpuContext::new(AdapterPreference::Lavapipe),
-        GpuContext::new(AdapterPreference::Gl),
-    ) else {
+    if GpuContext::new(AdapterPreference::Lavapipe).is_err()
+        || GpuContext::new(AdapterPreference::Gl).is_err()
+    {
         eprintln!("skipped: lavapipe and GL are not both available");
         return;
-    };
-    let floor = FloorSpec::paper();
-    let mut rv = Renderer::with_context(vk, &floor).unwrap();
-    let mut rg = Renderer::with_context(gl, &floor).unwrap();
-    let a = frames(&mut rv);
-    let b = frames(&mut rg);
+    }
+    let open = |sets: &[&str], pref| Scene::new(&golden_scenario_with(sets), pref).unwrap();
+    let mut vk = open(&[], AdapterPreference::Lavapipe);
+    let mut vk_follow = open(&["render.overview=follow"], AdapterPreference::Lavapipe);
+    let mut gl = open(&[], AdapterPreference::Gl);
+    let mut gl_follow = open(&["render.overview=follow"], AdapterPreference::Gl);
+    let a = frames(&mut vk, &mut vk_follow);
+    let b = frames(&mut gl, &mut gl_follow);
     let dir = tempfile::tempdir().unwrap();
     for ((name, va), (_, vb)) in a.iter().zip(b.iter()) {
         let path = dir.path().join(format!("{name}.png"));

@@ -8,14 +8,15 @@
 
 use std::path::PathBuf;
 
-use pixytrack::vision::synth::{clip_line, Scene, Stroke, VIEW_HEIGHT, VIEW_WIDTH};
+use pixytrack::pixy2::{FRAME_HEIGHT, FRAME_WIDTH};
+use pixytrack::vision::synth::{clip_line, Scene, Stroke};
 use pixytrack::vision::{
     calib, extract_sequence, format_features_text, Extractor, Features, PixyParams, Vector,
     VisionError, WorkingImage, STATE_LEADING, STATE_TRAILING, STATE_VALID,
 };
 
-const W: f64 = VIEW_WIDTH as f64;
-const H: f64 = VIEW_HEIGHT as f64;
+const W: f64 = FRAME_WIDTH as f64;
+const H: f64 = FRAME_HEIGHT as f64;
 /// Frame times at 60 fps, milliseconds.
 fn t_ms(k: usize) -> u32 {
     (k as f64 * 1000.0 / 60.0).round() as u32
@@ -30,7 +31,7 @@ fn view(strokes: Vec<Stroke>, floor: f64, paint: f64, sigma: f64, seed: u64) -> 
         seed,
         ..Scene::default()
     };
-    WorkingImage::from_rgba(VIEW_WIDTH, VIEW_HEIGHT, &s.render_rgba()).unwrap()
+    WorkingImage::from_rgba(FRAME_WIDTH, FRAME_HEIGHT, &s.render_rgba()).unwrap()
 }
 
 /// Two frames of the same image at 60 fps (the line becomes valid on the second).

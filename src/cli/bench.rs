@@ -27,7 +27,7 @@ pub struct BenchArgs {
 
 /// Runs the scenario in memory and prints the timings.
 pub fn execute(a: &BenchArgs) -> anyhow::Result<ExitCode> {
-    super::select_adapter(a.adapter.as_deref())?;
+    let adapter = super::adapter(a.adapter.as_deref())?;
     let sc = super::load_scenario(a.scenario.as_deref(), &a.set)?;
     let tmp = std::env::temp_dir().join(format!("pixytrack-bench-{}", std::process::id()));
     let opts = RunOptions {
@@ -37,6 +37,7 @@ pub fn execute(a: &BenchArgs) -> anyhow::Result<ExitCode> {
             .video
             .then_some(pixytrack::output::video::VideoFormat::Mp4),
         stop: None,
+        adapter,
     };
     let mut best: Option<(f64, pixytrack::run::RunReport)> = None;
     for _ in 0..a.repeat.max(1) {

@@ -29,6 +29,7 @@ pub struct CompareArgs {
 
 /// Runs every variant, prints the table, writes compare.csv, compare.md and the overlays.
 pub fn execute(a: &CompareArgs) -> anyhow::Result<ExitCode> {
+    let adapter = super::adapter(None)?;
     let base = super::load_scenario(a.scenario.as_deref(), &a.set)?;
     let name = base.display_name().to_string();
     let out = a
@@ -47,7 +48,10 @@ pub fn execute(a: &CompareArgs) -> anyhow::Result<ExitCode> {
             sets.push(format!("plant.model={plant}"));
             sets.push(format!("sensors.model={sensing}"));
             let sc = super::load_scenario(a.scenario.as_deref(), &sets)?;
-            let opts = RunOptions::in_memory();
+            let opts = RunOptions {
+                adapter,
+                ..RunOptions::in_memory()
+            };
             match run(&sc, &opts, |_| {}) {
                 Ok(r) => {
                     let s = &r.summary;

@@ -64,14 +64,10 @@ pub fn main() -> ExitCode {
     }
 }
 
-/// Makes `--adapter` win over `PIXYTRACK_ADAPTER` for the rest of the process (validated).
-pub fn select_adapter(flag: Option<&str>) -> anyhow::Result<()> {
-    if let Some(f) = flag {
-        let pref = pixytrack::render::AdapterPreference::resolve(Some(f))?;
-        // Set before any thread or GPU instance exists.
-        std::env::set_var(pixytrack::render::ADAPTER_ENV, pref.to_string());
-    }
-    Ok(())
+/// The graphics adapter of a command: `--adapter` if given, else `PIXYTRACK_ADAPTER` (read
+/// here, once per command), else auto. Passed on as a value; nothing else reads the variable.
+pub fn adapter(flag: Option<&str>) -> anyhow::Result<pixytrack::render::AdapterPreference> {
+    Ok(pixytrack::render::AdapterPreference::resolve(flag)?)
 }
 
 /// Loads the scenario named on the command line (a file or a built-in name; none = the

@@ -29,7 +29,7 @@ pub struct RenderArgs {
 
 /// Writes pixy1.png, pixy2.png, pixy3.png and overview.png for the pose at `--at`.
 pub fn execute_render(a: &RenderArgs) -> anyhow::Result<ExitCode> {
-    super::select_adapter(a.adapter.as_deref())?;
+    let adapter = super::adapter(a.adapter.as_deref())?;
     let sc = super::load_scenario(Some(&a.scenario), &a.set)?;
     if !(a.at.is_finite() && a.at >= 0.0 && a.at <= sc.duration) {
         anyhow::bail!(
@@ -43,7 +43,7 @@ pub fn execute_render(a: &RenderArgs) -> anyhow::Result<ExitCode> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(format!("{}-frames", sc.display_name())));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let frames = render_frames(&sc, &[a.at])?;
+    let frames = render_frames(&sc, &[a.at], adapter)?;
     for (name, img) in frames {
         let short = name.split_once('-').map_or(name.as_str(), |(_, s)| s);
         let p = out.join(format!("{short}.png"));
@@ -99,7 +99,7 @@ pub fn execute_frames(a: &FramesArgs) -> anyhow::Result<ExitCode> {
         FramesCommand::Check(s) => (s, GoldenMode::Check),
         FramesCommand::Update(s) => (s, GoldenMode::Update),
     };
-    super::select_adapter(set.adapter.as_deref())?;
+    let adapter = super::adapter(set.adapter.as_deref())?;
     let sc = super::load_scenario(Some(&set.scenario), &set.set)?;
     for t in &set.at {
         if !(t.is_finite() && *t >= 0.0 && *t <= sc.duration) {
@@ -111,7 +111,7 @@ pub fn execute_frames(a: &FramesArgs) -> anyhow::Result<ExitCode> {
     }
     std::fs::create_dir_all(&set.golden)
         .with_context(|| format!("creating {}", set.golden.display()))?;
-    let frames = render_frames(&sc, &set.at)?;
+    let frames = render_frames(&sc, &set.at, adapter)?;
     let refs: Vec<(&str, &image::RgbaImage)> =
         frames.iter().map(|(n, i)| (n.as_str(), i)).collect();
     let tol = Tolerance {

@@ -103,7 +103,7 @@ impl Progress {
 
 /// Runs the scenario and reports where the outputs are.
 pub fn execute(a: &RunArgs) -> anyhow::Result<ExitCode> {
-    super::select_adapter(a.adapter.as_deref())?;
+    let adapter = super::adapter(a.adapter.as_deref())?;
     let sc = super::load_scenario(a.scenario.as_deref(), &a.set)?;
     let video = if a.no_video {
         None
@@ -128,6 +128,7 @@ pub fn execute(a: &RunArgs) -> anyhow::Result<ExitCode> {
         plots: !a.no_plots,
         video,
         stop: Some(stop),
+        adapter,
     };
     let mut progress = Progress::new(sc.duration, !a.quiet);
     let report = run(&sc, &opts, |row| progress.set(row.t))

@@ -91,7 +91,11 @@ pub fn execute(a: &SweepArgs) -> anyhow::Result<ExitCode> {
         .num_threads(a.jobs.unwrap_or(0))
         .build()
         .context("starting the worker threads")?;
-    let rows = pool.install(|| sweep::run_indices(&sw, &indices, &|| bar.inc(1)));
+    let opts = pixytrack::run::RunOptions {
+        adapter: super::adapter(None)?,
+        ..pixytrack::run::RunOptions::in_memory()
+    };
+    let rows = pool.install(|| sweep::run_indices(&sw, &indices, &opts, &|| bar.inc(1)));
     bar.finish_and_clear();
     let info = ShardInfo {
         fingerprint: sw.fingerprint.clone(),

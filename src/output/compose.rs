@@ -26,14 +26,12 @@ use std::sync::OnceLock;
 use ab_glyph::{Font, FontRef, PxScale, ScaleFont};
 use image::{imageops, Rgba, RgbaImage};
 
-/// Width of a Pixy2 camera view, in pixels.
-pub const PIXY_WIDTH: u32 = 316;
-/// Height of a Pixy2 camera view, in pixels.
-pub const PIXY_HEIGHT: u32 = 208;
-/// Width of the Pixy2 line-feature grid, in cells (4 image pixels per cell).
-pub const GRID_WIDTH: f32 = 79.0;
-/// Height of the Pixy2 line-feature grid, in cells (4 image pixels per cell).
-pub const GRID_HEIGHT: f32 = 52.0;
+use crate::pixy2;
+
+/// Width of the Pixy2 line-feature grid as the insets scale it, cells.
+const GRID_WIDTH: f32 = pixy2::GRID_WIDTH as f32;
+/// Height of the Pixy2 line-feature grid as the insets scale it, cells.
+const GRID_HEIGHT: f32 = pixy2::GRID_HEIGHT as f32;
 
 /// Inset labels, left to right.
 pub const INSET_LABELS: [&str; 3] = ["1 front", "2 centre", "3 rear"];
@@ -138,11 +136,12 @@ impl Layout {
         let label_px = (caption_px * 0.8).max(8.0);
         let label_h = (label_px * 1.3).round();
 
-        let s = ((wf - 4.0 * margin) / (3.0 * PIXY_WIDTH as f32))
-            .min(0.34 * hf / PIXY_HEIGHT as f32)
+        let (pixy_w, pixy_h) = (pixy2::FRAME_WIDTH as f32, pixy2::FRAME_HEIGHT as f32);
+        let s = ((wf - 4.0 * margin) / (3.0 * pixy_w))
+            .min(0.34 * hf / pixy_h)
             .clamp(0.0, 1.0);
-        let mut iw = (PIXY_WIDTH as f32 * s).floor().max(0.0);
-        let mut ih = (PIXY_HEIGHT as f32 * s).floor().max(0.0);
+        let mut iw = (pixy_w * s).floor().max(0.0);
+        let mut ih = (pixy_h * s).floor().max(0.0);
         let total = 3.0 * iw + 2.0 * margin;
         let left = ((wf - total) / 2.0).floor();
         let top = hf - margin - ih;

@@ -11,7 +11,7 @@
 
 use super::{encoder_count, Odometry, Plant, PlantError, PlantState};
 use crate::config::Scenario;
-use crate::track::{wrap_angle, Pose};
+use crate::geometry::{wrap_angle, Pose};
 
 /// Eq (10) integrated exactly with wheels that follow their targets instantly.
 #[derive(Debug, Clone)]

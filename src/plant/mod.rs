@@ -6,7 +6,7 @@
 use serde::Serialize;
 
 use crate::config::{PlantModel, Scenario};
-use crate::track::{wrap_angle, Pose};
+use crate::geometry::{wrap_angle, Pose};
 
 pub mod kinematic;
 pub mod rapier;

@@ -81,7 +81,7 @@ use rapier3d::prelude::{
 
 use super::{encoder_count, slip_ratio, Odometry, Plant, PlantError, PlantState};
 use crate::config::{Floor, Scenario};
-use crate::track::{wrap_angle, Pose};
+use crate::geometry::{wrap_angle, Pose};
 
 /// How the wheels and casters are jointed to the chassis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -10,15 +10,8 @@ use nalgebra::{Matrix4, Vector3};
 use serde::Serialize;
 
 use super::RenderError;
-
-/// Pixy2 image size, pixels (x, y).
-pub const PIXY_RESOLUTION: [u32; 2] = [316, 208];
-/// Pixy2 field of view, degrees (along image x, along image y).
-pub const PIXY_FOV_DEG: [f64; 2] = [60.0, 40.0];
-/// Default lens height above the floor, m.
-pub const PIXY_HEIGHT: f64 = 0.45;
-/// Default spacing d of the lenses along the robot (Assumption 3), m.
-pub const PIXY_SPACING: f64 = 0.25;
+use crate::geometry::{Pose, SensorRig};
+use crate::pixy2;
 
 /// The shape of a screen-space overlay, in pixels of the camera's image (see module docs).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -164,15 +157,28 @@ pub struct PixyCamera {
 }
 
 impl PixyCamera {
-    /// A Pixy2 (60 x 40 deg, 316 x 208 px) at `lens` (m in {G}) on a robot heading `yaw` (rad).
+    /// A stock Pixy2 ([`pixy2::FOV_DEG`], [`pixy2::FRAME_SIZE`]) at `lens` (m in {G}) on a
+    /// robot heading `yaw` (rad), without overlays.
     pub fn new(lens: [f64; 3], yaw: f64) -> Self {
         Self {
             lens,
             yaw,
-            fov_deg: PIXY_FOV_DEG,
-            resolution: PIXY_RESOLUTION,
+            fov_deg: pixy2::FOV_DEG,
+            resolution: pixy2::FRAME_SIZE,
             overlays: Vec::new(),
         }
+    }
+
+    /// The three cameras of `rig` on a robot at `pose` ({G}), without overlays: each lens at
+    /// [`SensorRig::lens_in_world`], looking straight down, the image top along the heading.
+    pub fn from_rig(rig: &SensorRig, pose: &Pose) -> [Self; 3] {
+        std::array::from_fn(|i| Self {
+            lens: rig.lens_in_world(i, pose),
+            yaw: pose.theta,
+            fov_deg: rig.fov_deg,
+            resolution: rig.resolution,
+            overlays: Vec::new(),
+        })
     }
 
     /// tan of the half field of view (x, y).
@@ -279,35 +285,10 @@ impl PixyCamera {
     }
 }
 
-/// The three lens positions of Assumption 3 in {R} (x forward, y left), m: lens 1 at
-/// (d, R - sqrt(R^2 - d^2)), lens 2 at (0, 0), lens 3 at (-d, R - sqrt(R^2 - d^2)).
-pub fn pixy_mounts(spacing: f64, track_radius: f64) -> [[f64; 2]; 3] {
-    let off = track_radius
-        - (track_radius * track_radius - spacing * spacing)
-            .max(0.0)
-            .sqrt();
-    [[spacing, off], [0.0, 0.0], [-spacing, off]]
-}
-
-/// The three Pixy2 cameras of a robot at `pose` (x, y m; theta rad in {G}) with the mounts of
-/// [`pixy_mounts`] at `height` (m) above the floor.
-pub fn pixy_rig(pose: [f64; 3], spacing: f64, track_radius: f64, height: f64) -> [PixyCamera; 3] {
-    let (s, c) = pose[2].sin_cos();
-    pixy_mounts(spacing, track_radius).map(|m| {
-        PixyCamera::new(
-            [
-                pose[0] + c * m[0] - s * m[1],
-                pose[1] + s * m[0] + c * m[1],
-                height,
-            ],
-            pose[2],
-        )
-    })
-}
-
-/// Where the overview camera is.
+/// Where the overview camera is and how it looks (the scenario's `render.overview` choice,
+/// `config::OverviewMode`, is mapped onto one of these by the scene).
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub enum OverviewMode {
+pub enum OverviewPlacement {
     /// Orthographic, straight down at the whole floor, north up, with `margin` (m) around it.
     TopDown {
         /// Border around the floor, m.
@@ -340,7 +321,7 @@ pub enum OverviewMode {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct OverviewCamera {
     /// Where the camera is.
-    pub mode: OverviewMode,
+    pub placement: OverviewPlacement,
     /// Image size, pixels (x, y).
     pub resolution: [u32; 2],
     /// Width of the footprint outlines, px (at the robot's distance).
@@ -351,7 +332,7 @@ impl Default for OverviewCamera {
     /// 640 x 480, top-down over the whole floor with a 0.1 m margin, 2 px outlines.
     fn default() -> Self {
         Self {
-            mode: OverviewMode::TopDown { margin: 0.1 },
+            placement: OverviewPlacement::TopDown { margin: 0.1 },
             resolution: [640, 480],
             outline_px: 2.0,
         }
@@ -362,7 +343,7 @@ impl OverviewCamera {
     /// A camera following the robot: 1.2 m behind, 1.5 m up, looking 0.6 m ahead, 50 deg.
     pub fn follow(resolution: [u32; 2]) -> Self {
         Self {
-            mode: OverviewMode::Follow {
+            placement: OverviewPlacement::Follow {
                 back: 1.2,
                 height: 1.5,
                 ahead: 0.6,
@@ -376,7 +357,7 @@ impl OverviewCamera {
     /// A camera `height` m straight above the robot, north up, 50 deg vertical field of view.
     pub fn follow_above(resolution: [u32; 2], height: f64) -> Self {
         Self {
-            mode: OverviewMode::Follow {
+            placement: OverviewPlacement::Follow {
                 back: 0.0,
                 height,
                 ahead: 0.0,
@@ -403,13 +384,13 @@ impl OverviewCamera {
             ));
         }
         let fov_ok = |f: f64| f.is_finite() && f > 0.0 && f < 180.0;
-        match &self.mode {
-            OverviewMode::TopDown { margin } => {
+        match &self.placement {
+            OverviewPlacement::TopDown { margin } => {
                 if !(margin.is_finite() && *margin >= 0.0) {
                     return bad(format!("overview margin must be >= 0 m, got {margin}"));
                 }
             }
-            OverviewMode::Fixed {
+            OverviewPlacement::Fixed {
                 eye,
                 target,
                 fov_y_deg,
@@ -425,7 +406,7 @@ impl OverviewCamera {
                     ));
                 }
             }
-            OverviewMode::Follow {
+            OverviewPlacement::Follow {
                 back,
                 height,
                 ahead,
@@ -446,12 +427,12 @@ impl OverviewCamera {
         Ok(())
     }
 
-    /// World -> clip matrix for a floor of `floor_size` (m) and a robot at `pose`, and the
-    /// size of one pixel at the robot, m.
-    pub(crate) fn view_proj(&self, floor_size: [f64; 2], pose: [f64; 3]) -> (Matrix4<f64>, f64) {
+    /// World -> clip matrix for a floor of `floor_size` (m) and a robot at `pose` ({G}), and
+    /// the size of one pixel at the robot, m.
+    pub(crate) fn view_proj(&self, floor_size: [f64; 2], pose: &Pose) -> (Matrix4<f64>, f64) {
         let [nx, ny] = self.resolution.map(f64::from);
-        match &self.mode {
-            OverviewMode::TopDown { margin } => {
+        match &self.placement {
+            OverviewPlacement::TopDown { margin } => {
                 let ext = [floor_size[0] + 2.0 * margin, floor_size[1] + 2.0 * margin];
                 let mpp = (ext[0] / nx).max(ext[1] / ny);
                 let (hw, hh) = (mpp * nx / 2.0, mpp * ny / 2.0);
@@ -460,12 +441,12 @@ impl OverviewCamera {
                 let view = view_matrix(eye, Vector3::x(), Vector3::y(), Vector3::z());
                 (orthographic(hw, hh, 0.0, top + 1.0) * view, mpp)
             }
-            OverviewMode::Fixed {
+            OverviewPlacement::Fixed {
                 eye,
                 target,
                 fov_y_deg,
             } => {
-                let robot = Vector3::new(pose[0], pose[1], 0.0);
+                let robot = Vector3::new(pose.x, pose.y, 0.0);
                 look_at(
                     Vector3::from(*eye),
                     Vector3::from(*target),
@@ -475,16 +456,17 @@ impl OverviewCamera {
                     robot,
                 )
             }
-            OverviewMode::Follow {
+            OverviewPlacement::Follow {
                 back,
                 height,
                 ahead,
                 fov_y_deg,
             } => {
-                let (s, c) = pose[2].sin_cos();
-                let eye = Vector3::new(pose[0] - back * c, pose[1] - back * s, *height);
-                let target = Vector3::new(pose[0] + ahead * c, pose[1] + ahead * s, 0.0);
-                let robot = Vector3::new(pose[0], pose[1], 0.0);
+                let eye_in_world = pose.point_in_world([-back, 0.0]);
+                let target_in_world = pose.point_in_world([*ahead, 0.0]);
+                let eye = Vector3::new(eye_in_world[0], eye_in_world[1], *height);
+                let target = Vector3::new(target_in_world[0], target_in_world[1], 0.0);
+                let robot = Vector3::new(pose.x, pose.y, 0.0);
                 look_at(eye, target, *fov_y_deg, nx / ny, ny, robot)
             }
         }
@@ -632,38 +614,43 @@ mod tests {
     }
 
     #[test]
-    fn mounts_lie_on_the_track_arc() {
-        let m = pixy_mounts(0.25, 1.0);
-        for p in m {
-            // On the circle of radius R about (0, R) in {R}.
-            assert!(((p[0]).hypot(p[1] - 1.0) - 1.0).abs() < 1e-12);
+    fn cameras_from_the_rig_agree_with_eqs_2_to_4() {
+        let rig = SensorRig::on_track_arc(0.25, 1.0, 0.45, pixy2::FOV_DEG, pixy2::FRAME_SIZE);
+        let pose = Pose::new(1.0, 2.0, 2.1);
+        let cams = PixyCamera::from_rig(&rig, &pose);
+        let [w, l] = rig.footprint;
+        for (i, cam) in cams.iter().enumerate() {
+            assert_eq!(cam.lens, rig.lens_in_world(i, &pose));
+            assert_eq!(cam.footprint_size(), rig.footprint);
+            // The camera's footprint corners are the corners of {Ci} mapped to {G} by
+            // eqs (2)-(4) and eq (1): the renderer and the estimator share one geometry.
+            let corners_in_sensor = [[0.0, 0.0], [w, 0.0], [w, l], [0.0, l]];
+            for (k, c) in corners_in_sensor.iter().enumerate() {
+                let point_in_world = pose.point_in_world(rig.robot_from_sensor(i, *c));
+                let seen = cam.footprint_corners()[k];
+                assert!(
+                    close(seen, point_in_world, 1e-12),
+                    "{seen:?} {point_in_world:?}"
+                );
+            }
         }
-        assert!(m[0][0] > 0.0 && m[2][0] < 0.0 && m[0][1] > 0.0);
-        let rig = pixy_rig([1.0, 2.0, std::f64::consts::FRAC_PI_2], 0.25, 1.0, 0.45);
-        // Heading north: lens 1 is 0.25 m north and offset west (left).
-        assert!(close(
-            [rig[0].lens[0], rig[0].lens[1]],
-            [1.0 - m[0][1], 2.25],
-            1e-12
-        ));
-        assert_eq!(rig[1].lens, [1.0, 2.0, 0.45]);
     }
 
     #[test]
     fn top_down_overview_fits_the_floor() {
         let cam = OverviewCamera::default();
-        let (m, mpp) = cam.view_proj([4.0, 4.0], [0.0; 3]);
+        let (m, mpp) = cam.view_proj([4.0, 4.0], &Pose::default());
         assert!((mpp - 4.2 / 480.0).abs() < 1e-12);
         let clip = m * Vector4::new(0.0, 4.0, 0.0, 1.0);
         // North-west corner maps into the upper-left quadrant, inside the image.
         assert!(clip.x < 0.0 && clip.y > 0.0 && clip.x > -1.0 && clip.y < 1.0);
         let follow = OverviewCamera::follow([640, 480]);
-        let (m, _) = follow.view_proj([4.0, 4.0], [2.0, 1.0, 0.0]);
+        let (m, _) = follow.view_proj([4.0, 4.0], &Pose::new(2.0, 1.0, 0.0));
         let clip = m * Vector4::new(2.6, 1.0, 0.0, 1.0);
         assert!((clip.x / clip.w).abs() < 1e-9 && (clip.y / clip.w).abs() < 1e-9);
         // Straight above: the robot at the centre, north up, east right.
         let above = OverviewCamera::follow_above([640, 480], 2.0);
-        let (m, mpp) = above.view_proj([4.0, 4.0], [1.0, 3.0, 2.0]);
+        let (m, mpp) = above.view_proj([4.0, 4.0], &Pose::new(1.0, 3.0, 2.0));
         let ndc = |x: f64, y: f64| {
             let c = m * Vector4::new(x, y, 0.0, 1.0);
             [c.x / c.w, c.y / c.w]

@@ -12,7 +12,9 @@ use serde::Serialize;
 
 use super::RenderError;
 
-/// Environment variable read by [`AdapterPreference::from_env`].
+/// Environment variable read by [`AdapterPreference::from_env`]: the default adapter of the
+/// command-line tool (and of tests and benchmarks). The library never reads it on its own; the
+/// choice reaches the renderer as a value.
 pub const ADAPTER_ENV: &str = "PIXYTRACK_ADAPTER";
 
 /// The Debian packages that provide the software drivers used when there is no GPU.
@@ -38,7 +40,8 @@ impl AdapterPreference {
     /// All accepted spellings, for help texts.
     pub const VALUES: &'static str = "auto, hardware, lavapipe, gl";
 
-    /// Reads [`ADAPTER_ENV`]; unset or empty means [`AdapterPreference::Auto`].
+    /// Reads [`ADAPTER_ENV`]; unset or empty means [`AdapterPreference::Auto`]. For front
+    /// ends, once at start-up; nothing in the library calls it.
     pub fn from_env() -> Result<Self, RenderError> {
         match std::env::var(ADAPTER_ENV) {
             Ok(s) if !s.trim().is_empty() => s.parse().map_err(|e: RenderError| match e {
@@ -171,10 +174,19 @@ fn hardware_rank(info: &wgpu::AdapterInfo) -> u8 {
     }
 }
 
-/// Mesa's Vulkan driver prints "XDG_RUNTIME_DIR is invalid or not set" on headless machines
-/// (its window-system code probes for a Wayland display). Point the variable at a private
-/// (0700) folder of this user under the temporary directory, once per process, before the
-/// first instance is created. An existing value is left alone.
+/// Mesa's device-select Vulkan layer (`VkLayer_MESA_device_select`, an implicit layer that
+/// every Vulkan instance loads) connects to a Wayland display while enumerating devices, and
+/// libwayland prints "error: XDG_RUNTIME_DIR is invalid or not set in the environment." twice
+/// per instance on a headless machine. Neither wgpu nor Vulkan lets a process turn an implicit
+/// layer off except through environment variables, so this points `XDG_RUNTIME_DIR` at a
+/// private (0700) folder of this user under the temporary directory. An existing value is left
+/// alone.
+///
+/// Why setting the environment here is sound: it happens once per process (the lock makes
+/// every other caller wait), before the first wgpu instance exists, so no GPU driver thread
+/// (the only C code of this process that reads the environment) can read it concurrently, and
+/// Rust's own environment reads take the standard library's lock. Under edition 2024 this is
+/// the one `unsafe` call, with this argument.
 fn quiet_xdg_runtime_dir() {
     static DONE: OnceLock<()> = OnceLock::new();
     DONE.get_or_init(|| {

@@ -17,11 +17,6 @@ use image::{Rgba, RgbaImage};
 
 use super::RenderError;
 
-/// Default floor colour of the paper set-up: a light floor.
-pub const PAPER_FLOOR_RGB: [u8; 3] = [220, 220, 215];
-/// Default line colour of the paper set-up: black paint.
-pub const PAPER_LINE_RGB: [u8; 3] = [20, 20, 20];
-
 /// A rectangle of texels, `x0..x1` by `y0..y1` (exclusive ends), in image coordinates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct TexelRect {
@@ -431,21 +426,6 @@ impl FloorSpec {
             metres_per_texel,
         )
         .map(Self::new)
-    }
-
-    /// The paper's floor: 4 m x 4 m, circle centre (2, 2), R = 1 m, 0.02 m black line on a light
-    /// floor, 4096 x 4096 texels (0.98 mm each; a Pixy2 pixel sees about 1.6 mm at 0.45 m).
-    pub fn paper() -> Self {
-        Self::circle(
-            [4.0, 4.0],
-            [2.0, 2.0],
-            1.0,
-            0.02,
-            PAPER_FLOOR_RGB,
-            PAPER_LINE_RGB,
-            4.0 / 4096.0,
-        )
-        .expect("the paper floor's constants are valid")
     }
 
     /// A user's floor picture at `metres_per_pixel` (m); see [`FloorImage::from_png`].

@@ -31,15 +31,12 @@ mod robot;
 use std::path::PathBuf;
 
 pub use camera::{
-    pixy_mounts, pixy_rig, Overlay, OverlayBlend, OverlayShape, OverviewCamera, OverviewMode,
-    PixyCamera, PIXY_FOV_DEG, PIXY_HEIGHT, PIXY_RESOLUTION, PIXY_SPACING,
+    Overlay, OverlayBlend, OverlayShape, OverviewCamera, OverviewPlacement, PixyCamera,
 };
 pub use context::{
     AdapterInfo, AdapterPreference, GpuContext, ADAPTER_ENV, SOFTWARE_DRIVER_PACKAGES,
 };
-pub use floor::{
-    build_mips, mip_level_count, FloorImage, FloorSpec, TexelRect, PAPER_FLOOR_RGB, PAPER_LINE_RGB,
-};
+pub use floor::{build_mips, mip_level_count, FloorImage, FloorSpec, TexelRect};
 pub use readback::ReadbackLayout;
 pub use renderer::{Renderer, DEFAULT_BACKGROUND_RGB};
 pub use robot::RobotDraw;

@@ -9,7 +9,7 @@ use image::RgbaImage;
 use nalgebra::Matrix4;
 
 use super::camera::{
-    Overlay, OverlayBlend, OverlayShape, OverviewCamera, OverviewMode, PixyCamera,
+    Overlay, OverlayBlend, OverlayShape, OverviewCamera, OverviewPlacement, PixyCamera,
 };
 use super::context::{AdapterInfo, AdapterPreference, GpuContext};
 use super::floor::{build_mips, update_mips, FloorImage, FloorSpec, TexelRect};
@@ -1092,7 +1092,7 @@ impl Renderer {
         cam: &OverviewCamera,
         robot: &RobotDraw,
     ) -> Result<RgbaImage, RenderError> {
-        let (vp, mpp) = cam.view_proj(self.floor.size, robot.pose);
+        let (vp, mpp) = cam.view_proj(self.floor.size, &robot.pose);
         let u = CameraUniform::new(&vp, cam.resolution, self.floor.size);
         self.write_uniform(OVERVIEW_SLOT, &u);
         let body = body_mesh(robot);
@@ -1145,8 +1145,8 @@ impl Renderer {
                 multiview_mask: None,
             });
             let offset = (OVERVIEW_SLOT * self.uniform_stride) as u32;
-            let floor_group = match cam.mode {
-                OverviewMode::TopDown { .. } => &self.floor.bind_group,
+            let floor_group = match cam.placement {
+                OverviewPlacement::TopDown { .. } => &self.floor.bind_group,
                 _ => &self.floor.bind_group_aniso,
             };
             pass.set_pipeline(&self.pipes.overview_floor);

@@ -4,13 +4,13 @@
 use bytemuck::{Pod, Zeroable};
 use serde::Serialize;
 
-use super::camera::PixyCamera;
+use crate::geometry::{Pose, Transform2};
 
 /// What to draw of the robot in the overview.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RobotDraw {
-    /// Robot centre (midpoint of the driving-wheel axle) x, y (m) and heading theta (rad), {G}.
-    pub pose: [f64; 3],
+    /// Pose of the robot centre (midpoint of the driving-wheel axle) in {G}.
+    pub pose: Pose,
     /// Chassis box length (along x_R), width (along y_R) and height, m; centred on the robot
     /// centre, its underside half a wheel radius above the floor.
     pub chassis: [f64; 3],
@@ -29,7 +29,7 @@ impl Default for RobotDraw {
     /// origin, no footprints.
     fn default() -> Self {
         Self {
-            pose: [0.0; 3],
+            pose: Pose::default(),
             chassis: [0.6, 0.6, 0.12],
             wheel_radius: 0.047,
             half_track: 0.365,
@@ -40,17 +40,8 @@ impl Default for RobotDraw {
 }
 
 impl RobotDraw {
-    /// The default robot at `pose` with the footprints of `cams`.
-    pub fn with_cameras(pose: [f64; 3], cams: &[PixyCamera]) -> Self {
-        Self {
-            pose,
-            footprints: cams.iter().map(PixyCamera::footprint_corners).collect(),
-            ..Self::default()
-        }
-    }
-
     pub(crate) fn validate(&self) -> Result<(), super::RenderError> {
-        let mut nums: Vec<f64> = self.pose.to_vec();
+        let mut nums: Vec<f64> = vec![self.pose.x, self.pose.y, self.pose.theta];
         nums.extend(self.chassis);
         nums.extend([self.wheel_radius, self.half_track, self.wheel_width]);
         nums.extend(self.footprints.iter().flatten().flatten());
@@ -91,37 +82,20 @@ fn rgb(c: [u8; 3]) -> [f32; 4] {
     ]
 }
 
-/// Robot frame -> {G}.
-struct Pose {
-    x: f64,
-    y: f64,
-    s: f64,
-    c: f64,
-}
+/// {R} -> {G} for mesh vertices: eq (1) on x and y, z (height above the floor) unchanged.
+struct WorldFromRobot(Transform2);
 
-impl Pose {
-    fn new(p: [f64; 3]) -> Self {
-        let (s, c) = p[2].sin_cos();
-        Self {
-            x: p[0],
-            y: p[1],
-            s,
-            c,
-        }
+impl WorldFromRobot {
+    /// A point given in {R} (m), as a vertex position in {G}.
+    fn point(&self, point_in_robot: [f64; 3]) -> [f32; 3] {
+        let p = self.0.apply([point_in_robot[0], point_in_robot[1]]);
+        [p[0] as f32, p[1] as f32, point_in_robot[2] as f32]
     }
-    fn point(&self, p: [f64; 3]) -> [f32; 3] {
-        [
-            (self.x + self.c * p[0] - self.s * p[1]) as f32,
-            (self.y + self.s * p[0] + self.c * p[1]) as f32,
-            p[2] as f32,
-        ]
-    }
-    fn dir(&self, d: [f64; 3]) -> [f32; 3] {
-        [
-            (self.c * d[0] - self.s * d[1]) as f32,
-            (self.s * d[0] + self.c * d[1]) as f32,
-            d[2] as f32,
-        ]
+
+    /// A direction given in {R}, as a vertex normal in {G}.
+    fn dir(&self, dir_in_robot: [f64; 3]) -> [f32; 3] {
+        let d = self.0.rotate([dir_in_robot[0], dir_in_robot[1]]);
+        [d[0] as f32, d[1] as f32, dir_in_robot[2] as f32]
     }
 }
 
@@ -136,7 +110,13 @@ fn quad(out: &mut Vec<MeshVertex>, p: [[f32; 3]; 4], normal: [f32; 3], color: [f
 }
 
 /// A box in the robot frame from `lo` to `hi` (m).
-fn push_box(out: &mut Vec<MeshVertex>, pose: &Pose, lo: [f64; 3], hi: [f64; 3], color: [f32; 4]) {
+fn push_box(
+    out: &mut Vec<MeshVertex>,
+    pose: &WorldFromRobot,
+    lo: [f64; 3],
+    hi: [f64; 3],
+    color: [f32; 4],
+) {
     let corner = |i: usize| {
         pose.point([
             if i & 1 == 0 { lo[0] } else { hi[0] },
@@ -159,7 +139,14 @@ fn push_box(out: &mut Vec<MeshVertex>, pose: &Pose, lo: [f64; 3], hi: [f64; 3], 
 }
 
 /// A wheel: a cylinder of radius `r` and width `w` about the y_R axis, centred at (0, yc, r).
-fn push_wheel(out: &mut Vec<MeshVertex>, pose: &Pose, yc: f64, r: f64, w: f64, color: [f32; 4]) {
+fn push_wheel(
+    out: &mut Vec<MeshVertex>,
+    pose: &WorldFromRobot,
+    yc: f64,
+    r: f64,
+    w: f64,
+    color: [f32; 4],
+) {
     const N: usize = 24;
     let ring = |k: usize| {
         let a = std::f64::consts::TAU * k as f64 / N as f64;
@@ -194,7 +181,7 @@ fn push_wheel(out: &mut Vec<MeshVertex>, pose: &Pose, yc: f64, r: f64, w: f64, c
 
 /// Lit triangles of the robot body, m in {G}.
 pub(crate) fn body_mesh(robot: &RobotDraw) -> Vec<MeshVertex> {
-    let pose = Pose::new(robot.pose);
+    let pose = WorldFromRobot(robot.pose.world_from_robot());
     let mut out = Vec::new();
     let [l, w, h] = robot.chassis;
     let r = robot.wheel_radius;
@@ -278,7 +265,7 @@ mod tests {
     #[test]
     fn body_sits_on_the_pose() {
         let robot = RobotDraw {
-            pose: [1.0, 2.0, std::f64::consts::FRAC_PI_2],
+            pose: Pose::new(1.0, 2.0, std::f64::consts::FRAC_PI_2),
             ..RobotDraw::default()
         };
         let mesh = body_mesh(&robot);

@@ -16,9 +16,10 @@ use super::{Reading, Sensing, SensingError};
 use crate::config::Scenario;
 use crate::estimate::{Estimator, Segment};
 use crate::faults::FaultSet;
+use crate::geometry::SensorRig;
 use crate::plant::PlantState;
+use crate::render::AdapterPreference;
 use crate::scene::{Scene, SharedScene};
-use crate::track::SensorRig;
 use crate::vision::{calib, Extractor, Features, WorkingImage};
 
 /// The last frame the cameras saw: images and features (for videos and the CLI).
@@ -60,9 +61,10 @@ impl CameraSensing {
         }
     }
 
-    /// Opens a scene for a scenario and returns camera sensing on it.
-    pub fn open(sc: &Scenario) -> Result<Self, SensingError> {
-        let scene = Scene::new(sc).map_err(|e| SensingError::Failed(e.to_string()))?;
+    /// Opens a scene for a scenario on the adapter `adapter` picks and returns camera sensing
+    /// on it.
+    pub fn open(sc: &Scenario, adapter: AdapterPreference) -> Result<Self, SensingError> {
+        let scene = Scene::new(sc, adapter).map_err(|e| SensingError::Failed(e.to_string()))?;
         Ok(Self::new(sc, scene.shared()))
     }
 

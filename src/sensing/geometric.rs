@@ -10,8 +10,8 @@ use super::{Reading, Sensing, SensingError};
 use crate::config::Scenario;
 use crate::estimate::{Estimator, Segment};
 use crate::faults::FaultSet;
+use crate::geometry::{Pose, SensorRig};
 use crate::plant::PlantState;
-use crate::track::{Pose, SensorRig};
 
 /// Ideal Pixy2 segments fed to the paper's estimator.
 #[derive(Debug, Clone)]
@@ -40,9 +40,9 @@ impl GeometricSensing {
 
     /// The segments the three sensors see at a pose.
     pub fn segments(&self, pose: &Pose) -> [Option<Segment>; 3] {
-        let c_r = pose.to_robot(self.center);
+        let c_r = pose.point_in_robot(self.center);
         std::array::from_fn(|i| {
-            let c = self.rig.robot_to_sensor(i, c_r);
+            let c = self.rig.sensor_from_robot(i, c_r);
             visible_segment(c, self.radius, self.rig.footprint, self.min_len)
         })
     }

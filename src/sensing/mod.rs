@@ -9,6 +9,7 @@ use serde::Serialize;
 use crate::config::{Scenario, SensorModel};
 use crate::estimate::{Estimate, Segment};
 use crate::plant::PlantState;
+use crate::render::AdapterPreference;
 
 pub mod camera;
 pub mod geometric;
@@ -62,11 +63,12 @@ pub trait Sensing: Send {
     }
 }
 
-/// Creates the sensing model a scenario selects.
-pub fn create(sc: &Scenario) -> Result<Box<dyn Sensing>, SensingError> {
+/// Creates the sensing model a scenario selects; a model that renders opens its GPU on the
+/// adapter `adapter` picks.
+pub fn create(sc: &Scenario, adapter: AdapterPreference) -> Result<Box<dyn Sensing>, SensingError> {
     match sc.sensors.model {
         SensorModel::Truth => Ok(Box::new(TruthSensing::new(sc))),
         SensorModel::Geometric => Ok(Box::new(GeometricSensing::new(sc))),
-        SensorModel::Camera => Ok(Box::new(CameraSensing::open(sc)?)),
+        SensorModel::Camera => Ok(Box::new(CameraSensing::open(sc, adapter)?)),
     }
 }

@@ -5,10 +5,7 @@ use std::path::Path;
 
 use super::error::VisionError;
 
-/// Width of the working image, in working columns.
-pub const WORK_WIDTH: usize = 636;
-/// Height of the working image, in working rows.
-pub const WORK_HEIGHT: usize = 104;
+pub use crate::pixy2::{WORK_HEIGHT, WORK_WIDTH};
 
 /// The 636 x 104 single-channel (green) 8-bit image the line extractor works on.
 ///

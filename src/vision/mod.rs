@@ -62,10 +62,7 @@ pub use features::{
 pub use image::{WorkingImage, WORK_HEIGHT, WORK_WIDTH};
 pub use params::PixyParams;
 
-/// Line-feature grid width, cells (636 / 8).
-pub const GRID_WIDTH: usize = 79;
-/// Line-feature grid height, cells (104 / 2).
-pub const GRID_HEIGHT: usize = 52;
+pub use crate::pixy2::{GRID_HEIGHT, GRID_WIDTH};
 
 /// Runs the extractor over image files taken as successive frames at `rate_hz` frames per
 /// second (frame k at `round(1000 k / rate_hz)` ms), so tracking state carries over from one

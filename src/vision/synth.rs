@@ -8,10 +8,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-/// Pixy2's video size, pixels.
-pub const VIEW_WIDTH: u32 = 316;
-/// Pixy2's video size, pixels.
-pub const VIEW_HEIGHT: u32 = 208;
+use crate::pixy2;
 
 /// Supersamples per pixel per axis for coverage.
 const SUPERSAMPLE: usize = 4;
@@ -87,8 +84,8 @@ pub struct Scene {
 impl Default for Scene {
     fn default() -> Self {
         Self {
-            width: VIEW_WIDTH,
-            height: VIEW_HEIGHT,
+            width: pixy2::FRAME_WIDTH,
+            height: pixy2::FRAME_HEIGHT,
             floor: 200.0,
             paint: 40.0,
             noise_sigma: 0.0,
