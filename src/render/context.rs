@@ -248,8 +248,13 @@ impl GpuContext {
             memory_hints: wgpu::MemoryHints::Performance,
             trace: wgpu::Trace::Off,
         };
-        let (device, queue) = pollster::block_on(adapter.request_device(&desc))
-            .map_err(|e| RenderError::Device(format!("{info}: {e}")))?;
+        let (device, queue) =
+            pollster::block_on(adapter.request_device(&desc)).map_err(|source| {
+                RenderError::Device {
+                    adapter: info.to_string(),
+                    source,
+                }
+            })?;
         // Errors are caught by error scopes around each operation; anything that escapes them
         // must not abort the process.
         device.on_uncaptured_error(std::sync::Arc::new(|e| {

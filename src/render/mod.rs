@@ -37,7 +37,7 @@ pub use context::{
     AdapterInfo, AdapterPreference, GpuContext, ADAPTER_ENV, SOFTWARE_DRIVER_PACKAGES,
 };
 pub use floor::{build_mips, mip_level_count, FloorImage, FloorSpec, TexelRect};
-pub use readback::ReadbackLayout;
+pub use readback::{ReadbackError, ReadbackLayout};
 pub use renderer::{Renderer, DEFAULT_BACKGROUND_RGB};
 pub use robot::RobotDraw;
 
@@ -57,8 +57,10 @@ pub mod shaders {
     ];
 }
 
-/// Everything that can go wrong in rendering; every message is one line.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+/// Everything that can go wrong in rendering. Every message of this crate's own is one line;
+/// where wgpu reports the cause, it is kept as the error's source (wgpu's own text, which may
+/// span lines), for the one place that prints the chain.
+#[derive(Debug, thiserror::Error)]
 pub enum RenderError {
     /// No adapter fits the preference.
     #[error(
@@ -84,8 +86,14 @@ pub enum RenderError {
         origin: String,
     },
     /// The adapter would not give a device.
-    #[error("cannot create the GPU device on {0}")]
-    Device(String),
+    #[error("cannot create the GPU device on {adapter}")]
+    Device {
+        /// The adapter asked, as [`AdapterInfo`] prints it.
+        adapter: String,
+        /// Why wgpu refused.
+        #[source]
+        source: wgpu::RequestDeviceError,
+    },
     /// A floor picture could not be read.
     #[error("cannot read floor image '{}': {reason}", path.display())]
     FloorImage {
@@ -100,12 +108,18 @@ pub enum RenderError {
     /// Camera, overlay or robot numbers out of range.
     #[error("invalid render input: {0}")]
     InvalidInput(String),
-    /// The GPU reported an error.
-    #[error("GPU error while {0}")]
-    Gpu(String),
+    /// The GPU reported an error (validation, out of memory, internal) inside an operation.
+    #[error("GPU error while {during}")]
+    Gpu {
+        /// The operation, e.g. "rendering the Pixy2 views".
+        during: &'static str,
+        /// What wgpu reported.
+        #[source]
+        source: wgpu::Error,
+    },
     /// Reading pixels back failed.
-    #[error("readback failed: {0}")]
-    Readback(String),
+    #[error("reading the rendered pixels back failed")]
+    Readback(#[from] ReadbackError),
     /// Reading or writing a golden image failed.
     #[error("golden image '{}': {reason}", path.display())]
     Golden {
@@ -114,4 +128,39 @@ pub enum RenderError {
         /// Why.
         reason: String,
     },
+}
+
+#[cfg(test)]
+mod tests {
+    use std::error::Error as _;
+
+    use super::*;
+
+    #[test]
+    fn errors_keep_their_cause() {
+        let gpu = RenderError::Gpu {
+            during: "rendering the Pixy2 views",
+            source: wgpu::Error::Validation {
+                source: Box::new(std::io::Error::other("inner cause")),
+                description: "Validation Error\n\nCaused by:\n  bad binding".to_string(),
+            },
+        };
+        // Our own message is one line; wgpu's text is the source, and its own source below it.
+        assert_eq!(gpu.to_string(), "GPU error while rendering the Pixy2 views");
+        let cause = gpu.source().expect("the wgpu error is kept");
+        assert!(cause.to_string().contains("bad binding"));
+        assert_eq!(cause.source().unwrap().to_string(), "inner cause");
+
+        let readback = RenderError::from(ReadbackError::Map(wgpu::BufferAsyncError));
+        assert!(matches!(
+            readback,
+            RenderError::Readback(ReadbackError::Map(_))
+        ));
+        let cause = readback.source().expect("the readback cause is kept");
+        assert_eq!(cause.to_string(), "mapping the readback buffer failed");
+        assert!(
+            cause.source().is_some(),
+            "wgpu's map error is kept under it"
+        );
+    }
 }

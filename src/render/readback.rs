@@ -3,6 +3,44 @@
 
 use super::RenderError;
 
+/// Why reading pixels back from the GPU failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadbackError {
+    /// Waiting for the GPU to finish the submitted work failed.
+    #[error("waiting for the GPU failed")]
+    Poll(#[from] wgpu::PollError),
+    /// The map request was dropped without an answer.
+    #[error("the GPU dropped the buffer map request unanswered")]
+    Unanswered(#[from] std::sync::mpsc::RecvError),
+    /// The readback buffer could not be mapped.
+    #[error("mapping the readback buffer failed")]
+    Map(#[from] wgpu::BufferAsyncError),
+    /// The mapped buffer could not be viewed.
+    #[error("viewing the mapped readback buffer failed")]
+    MappedRange(#[from] wgpu::MapRangeError),
+    /// The buffer is shorter than its layout.
+    #[error("buffer holds {have} bytes, the layout needs {need}")]
+    ShortBuffer {
+        /// Bytes in the buffer.
+        have: usize,
+        /// Bytes the layout needs.
+        need: usize,
+    },
+    /// The pixels read do not make an image of the expected size.
+    #[error("{width}x{height} image has the wrong byte count ({bytes})")]
+    ImageSize {
+        /// Width, px.
+        width: u32,
+        /// Height, px.
+        height: u32,
+        /// Bytes read.
+        bytes: usize,
+    },
+    /// No render target exists to read from.
+    #[error("no {0} render target")]
+    NoTarget(&'static str),
+}
+
 /// Layout of a `width` x `height` texture copied into a buffer with padded rows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ReadbackLayout {
@@ -81,10 +119,11 @@ impl ReadbackLayout {
         }
         let need = self.buffer_size() as usize;
         if padded.len() < need {
-            return Err(RenderError::Readback(format!(
-                "buffer holds {} bytes, the layout needs {need}",
-                padded.len()
-            )));
+            return Err(ReadbackError::ShortBuffer {
+                have: padded.len(),
+                need,
+            }
+            .into());
         }
         let bpt = self.bytes_per_texel as usize;
         let (c0, c1) = (cols.start as usize * bpt, cols.end as usize * bpt);

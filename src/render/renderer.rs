@@ -13,7 +13,7 @@ use super::camera::{
 };
 use super::context::{AdapterInfo, AdapterPreference, GpuContext};
 use super::floor::{build_mips, update_mips, FloorImage, FloorSpec, TexelRect};
-use super::readback::ReadbackLayout;
+use super::readback::{ReadbackError, ReadbackLayout};
 use super::robot::{body_mesh, footprint_mesh, MeshVertex, RobotDraw};
 use super::{shaders, RenderError};
 
@@ -217,7 +217,7 @@ impl std::fmt::Debug for Renderer {
 /// own result, since it is the cause.
 fn scoped<T>(
     device: &wgpu::Device,
-    what: &str,
+    during: &'static str,
     f: impl FnOnce() -> Result<T, RenderError>,
 ) -> Result<T, RenderError> {
     let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
@@ -226,10 +226,7 @@ fn scoped<T>(
     let v = pollster::block_on(validation.pop());
     let o = pollster::block_on(oom.pop());
     match v.or(o) {
-        Some(e) => Err(RenderError::Gpu(format!(
-            "{what}: {}",
-            e.to_string().replace('\n', " ")
-        ))),
+        Some(source) => Err(RenderError::Gpu { during, source }),
         None => result,
     }
 }
@@ -249,14 +246,12 @@ fn with_mapped<T>(
     });
     ctx.device
         .poll(wgpu::PollType::wait_indefinitely())
-        .map_err(|e| RenderError::Readback(e.to_string()))?;
+        .map_err(ReadbackError::from)?;
     rx.recv()
-        .map_err(|e| RenderError::Readback(e.to_string()))?
-        .map_err(|e| RenderError::Readback(e.to_string()))?;
+        .map_err(ReadbackError::from)?
+        .map_err(ReadbackError::from)?;
     let result = {
-        let view = slice
-            .get_mapped_range()
-            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        let view = slice.get_mapped_range().map_err(ReadbackError::from)?;
         f(&view)
     };
     buffer.unmap();
@@ -264,8 +259,15 @@ fn with_mapped<T>(
 }
 
 fn to_image(w: u32, h: u32, bytes: Vec<u8>) -> Result<RgbaImage, RenderError> {
-    RgbaImage::from_raw(w, h, bytes)
-        .ok_or_else(|| RenderError::Readback(format!("{w}x{h} image has the wrong byte count")))
+    let n = bytes.len();
+    RgbaImage::from_raw(w, h, bytes).ok_or_else(|| {
+        ReadbackError::ImageSize {
+            width: w,
+            height: h,
+            bytes: n,
+        }
+        .into()
+    })
 }
 
 fn readback_buffer(ctx: &GpuContext, label: &str, layout: &ReadbackLayout) -> wgpu::Buffer {
@@ -898,7 +900,10 @@ impl Renderer {
             self.ensure_pixy_target(sizes)?;
             self.draw_pixy(cams)
         });
-        if matches!(result, Err(RenderError::Gpu(_) | RenderError::Readback(_))) {
+        if matches!(
+            result,
+            Err(RenderError::Gpu { .. } | RenderError::Readback(_))
+        ) {
             // Make the target afresh next time rather than reuse a possibly broken one.
             self.pixy = None;
         }
@@ -923,10 +928,7 @@ impl Renderer {
             .overlay_buf
             .upload(&self.ctx, bytemuck::cast_slice(&instances))
             .cloned();
-        let target = self
-            .pixy
-            .as_ref()
-            .ok_or_else(|| RenderError::Readback("no Pixy2 target".to_string()))?;
+        let target = self.pixy.as_ref().ok_or(ReadbackError::NoTarget("Pixy2"))?;
         let mut encoder = self
             .ctx
             .device
@@ -1081,7 +1083,10 @@ impl Renderer {
             self.ensure_overview_target(cam.resolution)?;
             self.draw_overview(cam, robot)
         });
-        if matches!(result, Err(RenderError::Gpu(_) | RenderError::Readback(_))) {
+        if matches!(
+            result,
+            Err(RenderError::Gpu { .. } | RenderError::Readback(_))
+        ) {
             self.overview = None;
         }
         result
@@ -1109,7 +1114,7 @@ impl Renderer {
         let target = self
             .overview
             .as_ref()
-            .ok_or_else(|| RenderError::Readback("no overview target".to_string()))?;
+            .ok_or(ReadbackError::NoTarget("overview"))?;
         let mut encoder = self
             .ctx
             .device
