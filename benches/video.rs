@@ -7,7 +7,8 @@ use std::time::Duration;
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use image::{Rgba, RgbaImage};
-use pixytrack::output::compose::{compose_frame, draw_circle, draw_line, InsetOverlay};
+use pixytrack::output::compose::{compose_frame, InsetOverlay};
+use pixytrack::output::draw::{draw_circle, draw_line};
 use pixytrack::output::video::{VideoFormat, VideoWriter};
 
 const W: u32 = 640;

@@ -3,9 +3,10 @@
 
 use image::{Rgba, RgbaImage};
 use pixytrack::output::compose::{
-    compose_frame, draw_text, InsetOverlay, Layout, Rect, BORDER_INVALID_RGBA, BORDER_VALID_RGBA,
-    INTERSECTION_RGBA, MAIN_VECTOR_RGBA, NO_LINE_RGBA, VECTOR_RGBA,
+    compose_frame, InsetOverlay, Layout, BORDER_INVALID_RGBA, BORDER_VALID_RGBA, INTERSECTION_RGBA,
+    MAIN_VECTOR_RGBA, NO_LINE_RGBA, VECTOR_RGBA,
 };
+use pixytrack::output::draw::{draw_text, Rect};
 
 const BLUE: Rgba<u8> = Rgba([0, 0, 255, 255]);
 const GREY: Rgba<u8> = Rgba([128, 128, 128, 255]);

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use image::codecs::gif::GifDecoder;
 use image::{AnimationDecoder, Rgba, RgbaImage};
-use pixytrack::output::compose::{draw_circle, draw_line};
+use pixytrack::output::draw::{draw_circle, draw_line};
 use pixytrack::output::video::{VideoError, VideoFormat, VideoWriter};
 
 /// Frames with few colours (so the GIF palette is exact) and some with many.

@@ -5,7 +5,8 @@
 use std::path::Path;
 
 use image::{Rgba, RgbaImage};
-use pixytrack::output::compose::{compose_frame, draw_circle, draw_line, InsetOverlay};
+use pixytrack::output::compose::{compose_frame, InsetOverlay};
+use pixytrack::output::draw::{draw_circle, draw_line};
 use pixytrack::output::video::{VideoError, VideoFormat, VideoWriter};
 
 // ---------------------------------------------------------------------------------------------
