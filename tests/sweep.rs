@@ -224,7 +224,8 @@ fn jobs_are_capped_at_the_runs_and_zero_is_refused() {
     let sweep = pixytrack::sweep::Sweep::parse(&text, &d.join("s.toml")).unwrap();
     let workers = pixytrack::sweep::Workers::for_runs(std::num::NonZeroUsize::new(10_000), 2);
     let seen = std::sync::Mutex::new(Vec::new());
-    let rows = pixytrack::sweep::run_indices(&sweep, &[0, 1], &workers, &|| {
+    let opts = pixytrack::run::RunOptions::in_memory();
+    let rows = pixytrack::sweep::run_indices(&sweep, &[0, 1], &workers, &opts, &|| {
         seen.lock().unwrap().push(rayon::current_num_threads());
     })
     .unwrap();

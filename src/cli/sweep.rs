@@ -106,7 +106,11 @@ pub fn execute(a: &SweepArgs) -> anyhow::Result<ExitCode> {
             indices.len()
         );
     }
-    let rows = sweep::run_indices(&sw, &indices, &workers, &|| bar.inc(1))?;
+    let opts = pixytrack::run::RunOptions {
+        adapter: super::adapter(None)?,
+        ..pixytrack::run::RunOptions::in_memory()
+    };
+    let rows = sweep::run_indices(&sw, &indices, &workers, &opts, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let info = ShardInfo {
         fingerprint: sw.fingerprint.clone(),

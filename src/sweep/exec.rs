@@ -60,14 +60,14 @@ fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
         .unwrap_or_else(|| "(no message)".to_string())
 }
 
-/// Runs one sweep index. Never fails: a run whose scenario cannot be made (an override path
+/// Runs one sweep index with `opts` (in memory). Never fails: a run whose scenario cannot be made (an override path
 /// that does not exist in it, a value out of range) or that fails or panics while running is
 /// an `error` row with the message.
-pub fn run_one(sweep: &Sweep, index: usize) -> RunRow {
+pub fn run_one(sweep: &Sweep, index: usize, opts: &RunOptions) -> RunRow {
     let spec = sweep.spec(index);
     let attempt = catch_unwind(AssertUnwindSafe(|| -> Result<RunRow, String> {
         let sc = sweep.scenario(index).map_err(|e| error_text(&e))?;
-        let r = run(&sc, &RunOptions::in_memory(), |_| {})
+        let r = run(&sc, opts, |_| {})
             .map_err(|e| error_text(&e))?
             .summary;
         let outcome = RunOutcome::from_name(&r.outcome)
@@ -99,12 +99,13 @@ pub fn run_one(sweep: &Sweep, index: usize) -> RunRow {
     }
 }
 
-/// Runs the given indices in parallel on `workers` threads; `tick` is called as each run
+/// Runs the given indices in parallel on `workers` threads with `opts`; `tick` is called as each run
 /// ends. The rows come back sorted by index; a failed run is an `error` row.
 pub fn run_indices(
     sweep: &Sweep,
     indices: &[usize],
     workers: &Workers,
+    opts: &RunOptions,
     tick: &(dyn Fn() + Sync),
 ) -> Result<Vec<RunRow>, SweepError> {
     let pool = rayon::ThreadPoolBuilder::new()
@@ -118,7 +119,7 @@ pub fn run_indices(
         indices
             .par_iter()
             .map(|&i| {
-                let r = run_one(sweep, i);
+                let r = run_one(sweep, i, opts);
                 tick();
                 r
             })

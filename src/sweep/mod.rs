@@ -464,6 +464,7 @@ fn draw(p: &Param, rng: &mut ChaCha8Rng) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::run::RunOptions;
 
     fn sweep(text: &str) -> Sweep {
         Sweep::parse(text, Path::new("s.toml")).unwrap()
@@ -540,13 +541,13 @@ mod tests {
         let s = sweep(&format!(
             "scenario = \"paper-fig5\"\n{quick}[[param]]\nkey = \"track.radius\"\nvalues = [1.0, -1.0]\n"
         ));
-        let ok = run_one(&s, 0);
+        let ok = run_one(&s, 0, &RunOptions::in_memory());
         assert_eq!(
             ok.outcome,
             RunOutcome::Ended(crate::sim::Outcome::Ok),
             "{ok:?}"
         );
-        let bad = run_one(&s, 1);
+        let bad = run_one(&s, 1, &RunOptions::in_memory());
         assert_eq!(bad.outcome, RunOutcome::Error);
         assert!(
             bad.error.starts_with("run 1: ") && bad.error.contains("track.radius"),
@@ -556,7 +557,7 @@ mod tests {
         let s = sweep(&format!(
             "scenario = \"paper-fig5\"\n{quick}[[param]]\nkey = \"floor.zones[0].mu\"\nvalues = [0.3]\n"
         ));
-        let missing = run_one(&s, 0);
+        let missing = run_one(&s, 0, &RunOptions::in_memory());
         assert_eq!(missing.outcome, RunOutcome::Error);
         assert!(missing.error.contains("floor.zones"), "{}", missing.error);
     }
