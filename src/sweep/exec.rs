@@ -67,9 +67,7 @@ pub fn run_one(sweep: &Sweep, index: usize, opts: &RunOptions) -> RunRow {
     let spec = sweep.spec(index);
     let attempt = catch_unwind(AssertUnwindSafe(|| -> Result<RunRow, String> {
         let sc = sweep.scenario(index).map_err(|e| error_text(&e))?;
-        let r = run(&sc, opts, |_| {})
-            .map_err(|e| error_text(&e))?
-            .summary;
+        let r = run(&sc, opts, |_| {}).map_err(|e| error_text(&e))?.summary;
         let outcome = RunOutcome::from_name(&r.outcome)
             .ok_or_else(|| format!("the run ended with an unknown outcome `{}`", r.outcome))?;
         Ok(RunRow {
