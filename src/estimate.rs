@@ -33,8 +33,11 @@ impl Segment {
 }
 
 /// Which estimate produced the errors of a control tick.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, strum::IntoStaticStr, strum::VariantArray,
+)]
 #[serde(rename_all = "snake_case")]
+#[strum(serialize_all = "snake_case")]
 pub enum EstimateMode {
     /// Ground truth (no estimator).
     Truth,
@@ -51,13 +54,7 @@ pub enum EstimateMode {
 impl EstimateMode {
     /// The name written to logs.
     pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Truth => "truth",
-            Self::Three => "three",
-            Self::Two => "two",
-            Self::One => "one",
-            Self::Hold => "hold",
-        }
+        self.into()
     }
 }
 

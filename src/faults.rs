@@ -16,6 +16,13 @@ use rand_distr::{Distribution, Normal};
 
 use crate::config::{Fault, FaultKind, Scenario};
 
+impl Fault {
+    /// Whether the fault is active at time `t` (s): from <= t < to.
+    pub fn active(&self, t: f64) -> bool {
+        t >= self.from && self.to.is_none_or(|to| t < to)
+    }
+}
+
 /// The faults of a run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FaultSet {

@@ -5,6 +5,7 @@
 //! `config` -> `track` -> `plant` -> `render` -> `vision` -> `estimate` -> `control` -> `output`,
 //! driven by the fixed-rate loop in `sim`.
 
+pub mod check;
 pub mod config;
 pub mod control;
 pub mod estimate;

@@ -28,8 +28,11 @@ pub enum SimError {
 }
 
 /// How a run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, strum::IntoStaticStr, strum::VariantArray,
+)]
 #[serde(rename_all = "snake_case")]
+#[strum(serialize_all = "snake_case")]
 pub enum Outcome {
     /// Ran to the end.
     Ok,
@@ -44,12 +47,7 @@ pub enum Outcome {
 impl Outcome {
     /// The name written to summaries.
     pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Ok => "ok",
-            Self::Lost => "lost",
-            Self::LeftFloor => "left_floor",
-            Self::Diverged => "diverged",
-        }
+        self.into()
     }
 }
 

@@ -180,3 +180,27 @@ fn set_overrides_are_validated_like_the_file() {
     let sc = Scenario::parse("", "f.toml", &["sensors.model=geometric".into()]).unwrap();
     assert_eq!(sc.sensors.model, SensorModel::Geometric);
 }
+
+#[test]
+fn as_str_names_are_the_serde_names() {
+    use strum::VariantArray;
+    fn same<T: serde::Serialize + Copy>(all: &[T], as_str: fn(T) -> &'static str) {
+        for &v in all {
+            let serde = serde_json::to_value(v).unwrap();
+            assert_eq!(Some(as_str(v)), serde.as_str());
+        }
+    }
+    same(SensorModel::VARIANTS, SensorModel::as_str);
+    same(
+        pixytrack::config::PlantModel::VARIANTS,
+        pixytrack::config::PlantModel::as_str,
+    );
+    same(
+        pixytrack::estimate::EstimateMode::VARIANTS,
+        pixytrack::estimate::EstimateMode::as_str,
+    );
+    same(
+        pixytrack::sim::Outcome::VARIANTS,
+        pixytrack::sim::Outcome::as_str,
+    );
+}

@@ -1,4 +1,4 @@
-//! `pixytrack check SCENARIO`: validate only.
+//! `pixytrack check SCENARIO`: validate only, as a default `run` (MP4 video) would.
 
 use std::process::ExitCode;
 
@@ -17,6 +17,9 @@ pub struct CheckArgs {
 /// Loads and validates; prints what would run.
 pub fn execute(a: &CheckArgs) -> anyhow::Result<ExitCode> {
     let sc = super::load_scenario(Some(&a.scenario), &a.set)?;
+    // `run` writes an MP4 video by default: check that it can.
+    let label = super::scenario_label(Some(&a.scenario));
+    pixytrack::check::video(&sc, &label, pixytrack::output::video::VideoFormat::Mp4)?;
     println!(
         "{}: ok ({} s, plant {}, sensors {}, gains {:?}, {} fault(s))",
         sc.display_name(),

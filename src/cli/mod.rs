@@ -83,7 +83,17 @@ pub fn load_scenario(
     let sc = match arg {
         None => pixytrack::config::Scenario::builtin("paper-fig5", sets),
         Some(a) => pixytrack::config::Scenario::load_or_builtin(a, sets),
-    };
+    }
+    // Then what the stages it selects need (the plant, the renderer for camera sensing).
+    .and_then(|sc| pixytrack::check::scenario(&sc, &scenario_label(arg)).map(|()| sc));
     // The library's message already names the file, the key and what is allowed.
     sc.map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// How messages name the scenario given on the command line (none: the built-in paper-fig5).
+pub fn scenario_label(arg: Option<&str>) -> String {
+    arg.map_or_else(
+        || "built-in paper-fig5".to_string(),
+        pixytrack::config::source_label,
+    )
 }

@@ -113,6 +113,10 @@ pub fn execute(a: &RunArgs) -> anyhow::Result<ExitCode> {
                 .parse::<pixytrack::output::video::VideoFormat>()?,
         )
     };
+    if let Some(format) = video {
+        let label = super::scenario_label(a.scenario.as_deref());
+        pixytrack::check::video(&sc, &label, format)?;
+    }
     let out = a
         .out
         .clone()

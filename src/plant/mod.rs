@@ -5,16 +5,18 @@
 
 use serde::Serialize;
 
-use crate::config::{PlantModel, Scenario};
+use crate::config::{InvalidKey, PlantModel, Scenario};
 use crate::track::{wrap_angle, Pose};
 
+pub mod friction;
 pub mod kinematic;
 pub mod rapier;
 
+pub use friction::FrictionMap;
 pub use kinematic::KinematicPlant;
 pub use rapier::{RapierPlant, WheelJoints};
 
-/// Failures of a plant at run time.
+/// Failures of a plant.
 #[derive(Debug, thiserror::Error)]
 pub enum PlantError {
     /// The state became NaN or infinite.
@@ -23,9 +25,16 @@ pub enum PlantError {
         /// Simulated time, s.
         t: f64,
     },
-    /// A plant model that this build cannot create.
-    #[error("plant model `{0}` is not available: {1}")]
-    Unavailable(String, String),
+    /// The scenario asks for something this plant cannot build (see [`validate`]).
+    #[error(transparent)]
+    Invalid(#[from] InvalidKey),
+    /// rapier refused to create a multibody joint of the robot (a joint that would close a
+    /// loop, or bodies already jointed).
+    #[error("rapier refused the multibody joint of the {joint}")]
+    JointRefused {
+        /// Which joint: `right wheel`, `left wheel` or `caster slide`.
+        joint: &'static str,
+    },
 }
 
 /// What a plant reports after each step. Index 0 is the right wheel, 1 the left.
@@ -69,6 +78,16 @@ pub trait Plant: Send {
     }
     /// The current state.
     fn state(&self) -> &PlantState;
+}
+
+/// What the plant a scenario selects needs beyond the schema's own ranges: nothing for the
+/// kinematic plant; chassis travel and weight, and single-precision ranges, for the rapier
+/// plant ([`rapier::validate`]). `pixytrack check` reports the first failure.
+pub fn validate(sc: &Scenario) -> Result<(), InvalidKey> {
+    match sc.plant.model {
+        PlantModel::Kinematic => Ok(()),
+        PlantModel::Rapier => rapier::validate(sc),
+    }
 }
 
 /// Creates the plant a scenario selects.
@@ -164,5 +183,65 @@ mod tests {
     fn encoder_quantises_down() {
         assert_eq!(encoder_count(std::f64::consts::TAU * 0.9999, 100), 99);
         assert_eq!(encoder_count(-0.001, 100), -1);
+    }
+
+    fn scenario(sets: &[&str]) -> Scenario {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        Scenario::parse("", "t.toml", &sets).unwrap()
+    }
+
+    #[test]
+    fn the_rapier_plant_checks_its_chassis() {
+        let refused = |sets: &[&str], key: &str, why: &str| {
+            let sc = scenario(&[&["plant.model=rapier"], sets].concat());
+            let e = validate(&sc).unwrap_err();
+            assert_eq!(e.key, key, "{sets:?}: {e}");
+            assert!(e.msg.contains(why), "{sets:?}: {e}");
+            // The plant itself refuses what the check refuses.
+            assert!(matches!(
+                RapierPlant::new(&sc),
+                Err(PlantError::Invalid(k)) if k == e
+            ));
+        };
+        refused(
+            &["chassis.caster_preload=50"],
+            "chassis.caster_preload",
+            "travel",
+        );
+        refused(&["chassis.mass=1e308"], "chassis.mass", "single precision");
+        refused(
+            &["chassis.mass=1e-300"],
+            "chassis.mass",
+            "more than 1.019 kg",
+        );
+        refused(&["chassis.mass=0.5"], "chassis.mass", "lift the robot");
+        refused(
+            &["chassis.wheel_mass=1e-300"],
+            "chassis.wheel_mass",
+            "at least 1.1754944e-38 kg",
+        );
+        refused(
+            &["motors.gain=1e300"],
+            "motors.gain",
+            "at most 3.4028235e38 N m s/rad",
+        );
+        refused(
+            &["floor.zones=[{shape = \"disc\", center = [1.0, 1.0], size = [0.2], mu = 1e300}]"],
+            "floor.zones[0].mu",
+            "single precision",
+        );
+        assert!(validate(&scenario(&["plant.model=rapier"])).is_ok());
+        assert!(validate(&scenario(&["plant.model=rapier", "chassis.mass=1.1"])).is_ok());
+        // The kinematic plant has no chassis: nothing to refuse.
+        assert!(validate(&scenario(&[
+            "chassis.mass=1e308",
+            "chassis.caster_preload=50"
+        ]))
+        .is_ok());
+    }
+
+    #[test]
+    fn gravity_is_the_single_precision_constant_it_replaced() {
+        assert_eq!(rapier::GRAVITY as f32, 9.81_f32);
     }
 }

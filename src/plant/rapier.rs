@@ -58,8 +58,8 @@
 //! - it puts the contact's lever point exactly r below the hub: the solver takes lever arms
 //!   from the midpoint of the two anchors, half the soft-contact penetration inside the tyre,
 //!   so the wheel would roll on a radius that depends on load and time step (0.08 % short);
-//! - it sets the friction coefficient to [`Floor::mu_at`] at the contact point, so friction
-//!   zones need no colliders of their own and there is no bump where zones meet. The
+//! - it sets the friction coefficient to [`FrictionMap::mu_at`] at the contact point, so
+//!   friction zones need no colliders of their own and there is no bump where zones meet. The
 //!   coefficient applied is reported as `mu` for each wheel.
 //!
 //! # Precision
@@ -68,6 +68,12 @@
 //! bodies are shifted back by the same offset (an exact translation, since the floor is a
 //! uniform plane) and the offset is added to an f64 origin. Over paper-fig5 this keeps the
 //! f32 round-off at a few micrometres (0.1 mm without it).
+//!
+//! # Validation
+//! [`validate`] refuses what this plant cannot simulate honestly: a caster spring compressed
+//! beyond its travel, a chassis lighter than its casters' preload (the springs would lift it off
+//! its wheels), and values that do not survive the conversion to f32. `pixytrack check`
+//! reports it, and [`RapierPlant::new`] refuses such a scenario too.
 
 use std::sync::atomic::{AtomicU32, Ordering};
 
@@ -79,8 +85,8 @@ use rapier3d::prelude::{
     RevoluteJointBuilder, RigidBodyBuilder, RigidBodyHandle, Vector,
 };
 
-use super::{encoder_count, slip_ratio, Odometry, Plant, PlantError, PlantState};
-use crate::config::{Floor, Scenario};
+use super::{encoder_count, slip_ratio, FrictionMap, Odometry, Plant, PlantError, PlantState};
+use crate::config::{num, Chassis, InvalidKey, Scenario, Validator};
 use crate::track::{wrap_angle, Pose};
 
 /// How the wheels and casters are jointed to the chassis.
@@ -106,9 +112,110 @@ pub const CASTER_TRAVEL: f64 = 0.02;
 /// back to it, m. Keeps f32 coordinates small (resolution better than 3e-8 m).
 pub const RECENTER_DISTANCE: f64 = 0.25;
 
+/// Gravity, m/s^2 (along -z of {G}).
+pub const GRAVITY: f64 = 9.81;
+
+/// What the rapier plant needs of a scenario beyond the schema's own ranges (which
+/// [`Scenario::validate`] checks): the chassis' spring travel and weight, and values that
+/// survive the conversion to f32 that rapier computes in. `pixytrack check` reports these,
+/// and [`RapierPlant::new`] refuses a scenario that fails them.
+pub fn validate(sc: &Scenario) -> Result<(), InvalidKey> {
+    let mut v = Validator::default();
+    chassis_travel(&mut v, &sc.chassis);
+    let ch = &sc.chassis;
+    // The casters' springs push the chassis up with their preload at ride height; the
+    // chassis' weight must exceed it, or the springs lift the robot off its driving wheels.
+    let preload = f64::from(ch.casters) * ch.caster_preload;
+    if ch.mass.is_finite() && preload.is_finite() && preload >= ch.mass * GRAVITY {
+        v.fail(
+            "chassis.mass",
+            &format!(
+                "must be more than {:.3} kg: the chassis must weigh more than the casters' spring \
+                 preload ({} x chassis.caster_preload = {} N), or the springs lift the robot \
+                 off its driving wheels (got {} kg)",
+                preload / GRAVITY,
+                ch.casters,
+                num(preload),
+                num(ch.mass)
+            ),
+        );
+    }
+
+    let r = &sc.robot;
+    let m = &sc.motors;
+    let f32_range = [
+        ("robot.wheel_radius", r.wheel_radius, "m"),
+        ("robot.half_track", r.half_track, "m"),
+        ("plant.dt", sc.plant.dt, "s"),
+        ("motors.stall_torque", m.stall_torque, "N m"),
+        ("motors.gain", m.gain, "N m s/rad"),
+        ("chassis.mass", ch.mass, "kg"),
+        ("chassis.size", ch.size[0], "m"),
+        ("chassis.size", ch.size[1], "m"),
+        ("chassis.size", ch.size[2], "m"),
+        ("chassis.com_height", ch.com_height, "m"),
+        ("chassis.com_x", ch.com_x, "m"),
+        ("chassis.wheel_mass", ch.wheel_mass, "kg"),
+        ("chassis.wheel_width", ch.wheel_width, "m"),
+        ("chassis.caster_radius", ch.caster_radius, "m"),
+        ("chassis.caster_preload", ch.caster_preload, "N"),
+        ("chassis.caster_stiffness", ch.caster_stiffness, "N/m"),
+        ("chassis.caster_damping", ch.caster_damping, "N s/m"),
+        ("floor.mu", sc.floor.mu, ""),
+    ];
+    for (key, x, unit) in f32_range {
+        single_precision(&mut v, key, x, unit);
+    }
+    for (i, z) in sc.floor.zones.iter().enumerate() {
+        single_precision(&mut v, &format!("floor.zones[{i}].mu"), z.mu, "");
+    }
+    v.result()
+}
+
+/// The caster spring's compression at ride height must stay within its travel.
+fn chassis_travel(v: &mut Validator, ch: &Chassis) {
+    if ch.caster_preload.is_finite()
+        && ch.caster_stiffness.is_finite()
+        && ch.caster_stiffness > 0.0
+        && ch.caster_preload / ch.caster_stiffness >= 0.5 * CASTER_TRAVEL
+    {
+        v.fail(
+            "chassis.caster_preload",
+            &format!(
+                "the preload compresses the caster spring by caster_preload / \
+                 caster_stiffness, which must stay below {} m (half the caster's travel)",
+                0.5 * CASTER_TRAVEL
+            ),
+        );
+    }
+}
+
+/// A finite value rapier gets as f32 must be one: at most f32::MAX in size, and not so
+/// small (yet not zero) that it becomes 0.
+fn single_precision(v: &mut Validator, key: &str, x: f64, unit: &str) {
+    let (lo, hi) = (f64::from(f32::MIN_POSITIVE), f64::from(f32::MAX));
+    if x.is_finite() && (x.abs() > hi || (x != 0.0 && x.abs() < lo)) {
+        let unit = if unit.is_empty() {
+            String::new()
+        } else {
+            format!(" {unit}")
+        };
+        v.fail(
+            key,
+            &format!(
+                "must be at most {:e}{unit} in magnitude and, unless 0, at least {:e}{unit}: the \
+                 rapier plant computes in single precision (got {})",
+                f32::MAX,
+                f32::MIN_POSITIVE,
+                num(x)
+            ),
+        );
+    }
+}
+
 /// Handles wheel-floor contacts (see the module notes) and records the friction it applied.
 struct ContactHook {
-    floor: Floor,
+    friction: FrictionMap,
     /// Physics origin in {G}, m: physics coordinates + origin = {G}.
     origin: [f64; 2],
     /// Tyre colliders (right, left).
@@ -177,7 +284,7 @@ impl PhysicsHooks for ContactHook {
         c.anchor1 = mid - half;
         c.anchor2 = mid + half;
         c.dist = dist;
-        let mu = self.floor.mu_at([
+        let mu = self.friction.mu_at([
             f64::from(mid.x) + self.origin[0],
             f64::from(mid.y) + self.origin[1],
         ]) as Real;
@@ -244,8 +351,10 @@ impl RapierPlant {
         Self::with_joints(sc, WheelJoints::Impulse)
     }
 
-    /// A plant at the scenario's start pose, at rest, with the given kind of joints.
+    /// A plant at the scenario's start pose, at rest, with the given kind of joints. A
+    /// scenario that fails [`validate`] is refused.
     pub fn with_joints(sc: &Scenario, kind: WheelJoints) -> Result<Self, PlantError> {
+        validate(sc)?;
         let start = Pose::start_of(sc);
         let r = sc.robot.wheel_radius;
         let b = sc.robot.half_track;
@@ -253,7 +362,7 @@ impl RapierPlant {
         let m = &sc.motors;
 
         let mut world = PhysicsWorld::new();
-        world.gravity = Vector::new(0.0, 0.0, -9.81);
+        world.gravity = Vector::new(0.0, 0.0, -GRAVITY as Real);
         world.integration_parameters.dt = sc.plant.dt as Real;
 
         // Floor: the half-space z <= 0. Its own friction only reaches the casters, whose
@@ -387,22 +496,17 @@ impl RapierPlant {
                 Joints::Impulse(h)
             }
             WheelJoints::Multibody => {
-                let refused = || {
-                    PlantError::Unavailable(
-                        "rapier".into(),
-                        "rapier refused a multibody joint of the robot".into(),
-                    )
-                };
+                let refused = |joint| move || PlantError::JointRefused { joint };
                 let right = world
                     .insert_multibody_joint(chassis, wheels[0], wheel_joint(hubs[0]))
-                    .ok_or_else(refused)?;
+                    .ok_or_else(refused("right wheel"))?;
                 let left = world
                     .insert_multibody_joint(chassis, wheels[1], wheel_joint(hubs[1]))
-                    .ok_or_else(refused)?;
+                    .ok_or_else(refused("left wheel"))?;
                 for &(body, p) in &slides {
                     world
                         .insert_multibody_joint(chassis, body, caster_joint(p))
-                        .ok_or_else(refused)?;
+                        .ok_or_else(refused("caster slide"))?;
                 }
                 // rapier gives every free angular coordinate of a multibody a default
                 // damping of 0.1 N m s/rad: a drag of 1 N m at 10 rad/s on each wheel, and
@@ -415,7 +519,7 @@ impl RapierPlant {
         };
 
         let hook = ContactHook {
-            floor: sc.floor.clone(),
+            friction: FrictionMap::new(&sc.floor),
             origin: [start.x, start.y],
             wheels: tyres,
             radius: r as Real,
@@ -605,7 +709,7 @@ impl RapierPlant {
             let hub = wb.translation();
             mu[i] = self.hook.applied(i).unwrap_or_else(|| {
                 self.hook
-                    .floor
+                    .friction
                     .mu_at([f64::from(hub.x) + origin[0], f64::from(hub.y) + origin[1]])
             });
         }

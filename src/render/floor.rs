@@ -118,7 +118,7 @@ fn check_finite(what: &str, v: &[f64]) -> Result<(), RenderError> {
 
 /// Largest floor image built on the CPU, texels (16384 x 16384, 1 GiB of RGBA8; the GPU may
 /// take a coarser mip level if its texture size limit is lower, see the renderer).
-const MAX_TEXELS: f64 = 16384.0 * 16384.0;
+pub const MAX_TEXELS: f64 = 16384.0 * 16384.0;
 
 impl FloorImage {
     /// A uniform floor of `size` (m, x by y) in texels of `metres_per_texel` (m); the image is

@@ -38,7 +38,8 @@ pub use context::{
     AdapterInfo, AdapterPreference, GpuContext, ADAPTER_ENV, SOFTWARE_DRIVER_PACKAGES,
 };
 pub use floor::{
-    build_mips, mip_level_count, FloorImage, FloorSpec, TexelRect, PAPER_FLOOR_RGB, PAPER_LINE_RGB,
+    build_mips, mip_level_count, FloorImage, FloorSpec, TexelRect, MAX_TEXELS, PAPER_FLOOR_RGB,
+    PAPER_LINE_RGB,
 };
 pub use readback::ReadbackLayout;
 pub use renderer::{Renderer, DEFAULT_BACKGROUND_RGB};

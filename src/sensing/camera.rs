@@ -62,7 +62,7 @@ impl CameraSensing {
 
     /// Opens a scene for a scenario and returns camera sensing on it.
     pub fn open(sc: &Scenario) -> Result<Self, SensingError> {
-        let scene = Scene::new(sc).map_err(|e| SensingError::Failed(e.to_string()))?;
+        let scene = Scene::new(sc)?;
         Ok(Self::new(sc, scene.shared()))
     }
 
@@ -86,13 +86,8 @@ impl Sensing for CameraSensing {
     fn sense(&mut self, t: f64, state: &PlantState) -> Result<Reading, SensingError> {
         let t0 = Instant::now();
         let images = {
-            let mut scene = self
-                .scene
-                .lock()
-                .map_err(|_| SensingError::Failed("the renderer was poisoned".into()))?;
-            scene
-                .render_views(&state.pose, t, self.frame)
-                .map_err(|e| SensingError::Failed(e.to_string()))?
+            let mut scene = self.scene.lock().map_err(|_| SensingError::Poisoned)?;
+            scene.render_views(&state.pose, t, self.frame)?
         };
         let t1 = Instant::now();
         let ms = (t * 1000.0).round().clamp(0.0, f64::from(u32::MAX)) as u32;
@@ -108,8 +103,7 @@ impl Sensing for CameraSensing {
                 continue;
             }
             let img = &images[i];
-            let wi = WorkingImage::from_rgba(img.width(), img.height(), img.as_raw())
-                .map_err(|e| SensingError::Failed(e.to_string()))?;
+            let wi = WorkingImage::from_rgba(img.width(), img.height(), img.as_raw())?;
             features[i] = self.extractors[i].process(&wi, ms);
         }
         let t2 = Instant::now();

@@ -18,15 +18,18 @@ pub use camera::{CameraFrame, CameraSensing};
 pub use geometric::GeometricSensing;
 pub use truth::TruthSensing;
 
-/// Failures of a sensing model.
+/// Failures of a sensing model; each keeps its cause.
 #[derive(Debug, thiserror::Error)]
 pub enum SensingError {
-    /// A model this build cannot create.
-    #[error("sensor model `{0}` is not available: {1}")]
-    Unavailable(String, String),
-    /// A failure inside the model (e.g. rendering).
-    #[error("{0}")]
-    Failed(String),
+    /// Rendering the camera views failed (or the GPU could not be opened).
+    #[error(transparent)]
+    Render(#[from] crate::render::RenderError),
+    /// A rendered view could not be turned into the extractor's working image.
+    #[error(transparent)]
+    Image(#[from] crate::vision::VisionError),
+    /// Another thread panicked while it held the renderer.
+    #[error("the renderer was poisoned")]
+    Poisoned,
 }
 
 /// One frame of sensing: the estimate and what each sensor reported.

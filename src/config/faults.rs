@@ -1,0 +1,201 @@
+//! `[[faults]]`: faults injected during a run, each in its own time window.
+
+use serde::{Deserialize, Serialize};
+
+/// Which sensors a fault affects: `1`, `2`, `3` or `"all"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SensorSel {
+    /// One sensor, 1-based as in the paper.
+    One(u8),
+    /// All three.
+    All,
+}
+
+impl SensorSel {
+    /// Whether the 0-based sensor index `i` is selected.
+    pub fn includes(self, i: usize) -> bool {
+        match self {
+            Self::All => true,
+            Self::One(n) => usize::from(n) == i + 1,
+        }
+    }
+}
+
+impl Serialize for SensorSel {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Self::One(n) => s.serialize_u8(*n),
+            Self::All => s.serialize_str("all"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for SensorSel {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = SensorSel;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a sensor number 1, 2 or 3, or \"all\"")
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<SensorSel, E> {
+                if (1..=3).contains(&v) {
+                    Ok(SensorSel::One(v as u8))
+                } else {
+                    Err(E::custom(format!(
+                        "sensor {v} does not exist: use 1 (front), 2 (centre), 3 (rear) or \"all\""
+                    )))
+                }
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<SensorSel, E> {
+                self.visit_i64(v.min(i64::MAX as u64) as i64)
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<SensorSel, E> {
+                match v {
+                    "all" => Ok(SensorSel::All),
+                    "1" | "2" | "3" => self.visit_i64(v.parse().unwrap_or(0)),
+                    _ => Err(E::custom(format!(
+                        "`{v}`: use 1 (front), 2 (centre), 3 (rear) or \"all\""
+                    ))),
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+fn all_sensors() -> SensorSel {
+    SensorSel::All
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// What a fault does. Faults that change what a camera sees are rendered (floor texture
+/// edits, overlays in the GPU pass, or pixel noise on the read-back image), so the
+/// extractor meets them as it would on a real floor.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, strum::IntoStaticStr)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+#[strum(serialize_all = "snake_case")]
+pub enum FaultKind {
+    /// The sensor reports nothing (power loss, cable).
+    CameraDead {
+        /// Affected sensor(s).
+        sensor: SensorSel,
+    },
+    /// Dirt or tape on the lens: an opaque blob (or a band across the image) covering
+    /// `coverage` of the image area.
+    LensOcclusion {
+        /// Affected sensor(s).
+        sensor: SensorSel,
+        /// Fraction of the image covered, 0..1.
+        coverage: f64,
+        /// `blob` (a disc) or `band` (a horizontal stripe).
+        #[serde(default)]
+        shape: OcclusionShape,
+        /// Centre of the blob/band as a fraction of the image (x right, y down).
+        #[serde(default = "image_centre")]
+        position: [f64; 2],
+    },
+    /// Paint missing over an arc of the circle.
+    LineGap {
+        /// Arc centre, degrees counter-clockwise from +x around the circle centre.
+        at_deg: f64,
+        /// Arc length, m.
+        length: f64,
+    },
+    /// Worn paint: the line's contrast drops to `contrast` over an arc.
+    LineFade {
+        /// Arc centre, degrees counter-clockwise from +x around the circle centre.
+        at_deg: f64,
+        /// Arc length, m.
+        length: f64,
+        /// Remaining contrast, 0 (gone) .. 1 (intact).
+        contrast: f64,
+    },
+    /// Something lying on the floor (drawn into the floor texture).
+    FloorObject {
+        /// Centre in {G}, m.
+        center: [f64; 2],
+        /// Extent (x, y), m.
+        size: [f64; 2],
+        /// Colour, 8-bit RGB.
+        #[serde(default = "object_color")]
+        color: [u8; 3],
+    },
+    /// Gaussian pixel noise, a gain (exposure) change and motion blur on the images.
+    CameraNoise {
+        /// Affected sensor(s).
+        #[serde(default = "all_sensors")]
+        sensor: SensorSel,
+        /// Standard deviation of the pixel noise, 8-bit units.
+        #[serde(default)]
+        sigma: f64,
+        /// Gain applied to the pixel values (1 = unchanged).
+        #[serde(default = "one")]
+        gain: f64,
+        /// Motion blur length along the image y axis, pixels (0 = none).
+        #[serde(default)]
+        blur: f64,
+    },
+    /// A bright spot (reflection of a lamp) on the image.
+    Glare {
+        /// Affected sensor(s).
+        #[serde(default = "all_sensors")]
+        sensor: SensorSel,
+        /// Centre as a fraction of the image (x right, y down).
+        #[serde(default = "image_centre")]
+        position: [f64; 2],
+        /// Radius as a fraction of the image width.
+        radius: f64,
+        /// Peak brightness added, 0..1 of full scale.
+        #[serde(default = "one")]
+        strength: f64,
+    },
+    /// The room light changes: every camera's image is scaled by `level`.
+    LightLevel {
+        /// Brightness factor (1 = nominal, 0.3 = dim, 1.5 = bright).
+        level: f64,
+    },
+}
+
+fn image_centre() -> [f64; 2] {
+    [0.5, 0.5]
+}
+
+fn object_color() -> [u8; 3] {
+    [60, 40, 30]
+}
+
+/// Shape of a lens occlusion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum OcclusionShape {
+    /// A disc.
+    #[default]
+    Blob,
+    /// A horizontal band across the whole image width.
+    Band,
+}
+
+/// `[[faults]]`: a fault and its time window.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fault {
+    /// What it does.
+    #[serde(flatten)]
+    pub kind: FaultKind,
+    /// Start of the window, s (default: the start of the run).
+    #[serde(default)]
+    pub from: f64,
+    /// End of the window, s (default: the end of the run).
+    #[serde(default)]
+    pub to: Option<f64>,
+}
+
+impl Fault {
+    /// The `kind` name as written in scenario files.
+    pub fn name(&self) -> &'static str {
+        (&self.kind).into()
+    }
+}
