@@ -6,6 +6,7 @@
 //! driven by the fixed-rate loop in `sim`. Two leaf modules hold what every stage shares:
 //! `geometry` (frames, poses, the sensor rig, the circle) and `pixy2` (the camera's fixed sizes).
 
+pub mod check;
 pub mod config;
 pub mod control;
 pub mod estimate;

@@ -29,8 +29,19 @@ pub enum SimError {
 }
 
 /// How a run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Serialize,
+    serde::Deserialize,
+    strum::IntoStaticStr,
+    strum::VariantArray,
+)]
 #[serde(rename_all = "snake_case")]
+#[strum(serialize_all = "snake_case")]
 pub enum Outcome {
     /// Ran to the end.
     Ok,
@@ -45,12 +56,7 @@ pub enum Outcome {
 impl Outcome {
     /// The name written to summaries.
     pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Ok => "ok",
-            Self::Lost => "lost",
-            Self::LeftFloor => "left_floor",
-            Self::Diverged => "diverged",
-        }
+        self.into()
     }
 }
 

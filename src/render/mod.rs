@@ -36,7 +36,7 @@ pub use camera::{
 pub use context::{
     AdapterInfo, AdapterPreference, GpuContext, ADAPTER_ENV, SOFTWARE_DRIVER_PACKAGES,
 };
-pub use floor::{build_mips, mip_level_count, FloorImage, FloorSpec, TexelRect};
+pub use floor::{build_mips, mip_level_count, FloorImage, FloorSpec, TexelRect, MAX_TEXELS};
 pub use readback::{ReadbackError, ReadbackLayout};
 pub use renderer::{Renderer, DEFAULT_BACKGROUND_RGB};
 pub use robot::RobotDraw;
