@@ -1,7 +1,8 @@
 //! `log.csv`: one row per control update, SI units, angles in rad.
 //!
 //! The first line is the header. Numbers are written in Rust's shortest round-trip form, so
-//! a value read back is bit-identical and the same run gives a byte-identical file. Missing
+//! a value read back is bit-identical and the same run gives a byte-identical file (with an
+//! exponent for huge and tiny magnitudes, see [`CsvNum`]). Missing
 //! values (a sensor that sees nothing, a fit that was not made) are empty cells. Rows are
 //! written whole, so a run that is interrupted leaves a readable file.
 
@@ -11,6 +12,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
+use super::CsvNum;
 use crate::estimate::Segment;
 
 /// One control tick. Index 0 of wheel pairs is the right wheel, 1 the left.
@@ -129,7 +131,7 @@ impl LogRow {
     /// Appends the row as one CSV line (with the newline).
     pub fn write_csv(&self, out: &mut String) {
         let mut f = |x: f64| {
-            let _ = write!(out, "{x},");
+            let _ = write!(out, "{},", CsvNum(x));
         };
         for x in [self.t, self.x, self.y, self.theta, self.x_cam, self.y_cam] {
             f(x);
@@ -142,7 +144,7 @@ impl LogRow {
         }
         let _ = write!(out, "{},", u8::from(self.clamped));
         let mut f = |x: f64| {
-            let _ = write!(out, "{x},");
+            let _ = write!(out, "{},", CsvNum(x));
         };
         for x in [
             self.w_meas[0],
@@ -160,11 +162,11 @@ impl LogRow {
         }
         let _ = write!(out, "{},{},", self.encoder[0], self.encoder[1]);
         for x in self.odo.iter().chain(&self.center_r) {
-            let _ = write!(out, "{x},");
+            let _ = write!(out, "{},", CsvNum(*x));
         }
         match self.radius_fit {
             Some(r) => {
-                let _ = write!(out, "{r},");
+                let _ = write!(out, "{},", CsvNum(r));
             }
             None => out.push(','),
         }
@@ -172,7 +174,14 @@ impl LogRow {
         for s in &self.segments {
             match s {
                 Some(s) => {
-                    let _ = write!(out, ",{},{},{},{},1", s.a[0], s.a[1], s.b[0], s.b[1]);
+                    let _ = write!(
+                        out,
+                        ",{},{},{},{},1",
+                        CsvNum(s.a[0]),
+                        CsvNum(s.a[1]),
+                        CsvNum(s.b[0]),
+                        CsvNum(s.b[1])
+                    );
                 }
                 None => out.push_str(",,,,,0"),
             }
@@ -181,44 +190,18 @@ impl LogRow {
     }
 }
 
-/// Errors writing outputs.
-#[derive(Debug, thiserror::Error)]
-pub enum OutputError {
-    /// A file could not be written.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: String,
-        /// What the operating system said.
-        #[source]
-        source: std::io::Error,
-    },
-    /// A plot could not be drawn.
-    #[error("plot {path}: {msg}")]
-    Plot {
-        /// The file.
-        path: String,
-        /// What went wrong.
-        msg: String,
-    },
-}
+/// Errors writing outputs (defined in [`crate::output`]; re-exported here for older paths).
+pub use super::OutputError;
 
-impl OutputError {
-    /// An I/O error on `path`.
-    pub fn io(path: &Path, source: std::io::Error) -> Self {
-        Self::Io {
-            path: path.display().to_string(),
-            source,
-        }
-    }
-}
-
-/// Streams rows to `log.csv`, flushing about once a simulated second.
+/// Streams rows to `log.csv` as they are made: rows go through a buffer that is flushed at
+/// least once a simulated second (and when it fills), so a run never holds its log in memory
+/// and a killed run leaves every second written before it.
 pub struct CsvLog {
     path: std::path::PathBuf,
     out: std::io::BufWriter<std::fs::File>,
     line: String,
-    rows: usize,
+    /// Simulated time at or after which the next row flushes the buffer, s.
+    next_flush: f64,
 }
 
 impl CsvLog {
@@ -233,22 +216,27 @@ impl CsvLog {
             path: path.to_path_buf(),
             out,
             line: String::with_capacity(512),
-            rows: 0,
+            next_flush: 1.0,
         })
     }
 
-    /// Appends one row.
+    /// Appends one row; flushes when the row reaches the next whole simulated second.
     pub fn push(&mut self, row: &LogRow) -> Result<(), OutputError> {
         self.line.clear();
         row.write_csv(&mut self.line);
         self.out
             .write_all(self.line.as_bytes())
             .map_err(|e| OutputError::io(&self.path, e))?;
-        self.rows += 1;
-        if self.rows % 60 == 0 {
+        // A NaN time flushes too.
+        if row.t >= self.next_flush || row.t.is_nan() {
             self.out
                 .flush()
                 .map_err(|e| OutputError::io(&self.path, e))?;
+            self.next_flush = if row.t.is_finite() {
+                row.t.floor() + 1.0
+            } else {
+                f64::INFINITY
+            };
         }
         Ok(())
     }
@@ -309,5 +297,61 @@ mod tests {
         assert_eq!(cells[idx("c2_valid")], "0");
         assert_eq!(cells[idx("c3_y0")], "0.3");
         assert_eq!(cells[idx("estimate_mode")], "two");
+        // Huge values are written with an exponent, not as 309 digits.
+        let mut big = row.clone();
+        big.v = 1e308;
+        big.w = -2.5e-300;
+        let mut s = String::new();
+        big.write_csv(&mut s);
+        let cells: Vec<&str> = s.trim_end().split(',').collect();
+        assert_eq!(cells[idx("v")], "1e308");
+        assert_eq!(cells[idx("w")], "-2.5e-300");
+        assert!(s.len() < 400, "{s}");
+    }
+
+    #[test]
+    fn the_log_is_flushed_every_simulated_second() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("log.csv");
+        let mut log = CsvLog::create(&path).unwrap();
+        let row = |t: f64| LogRow {
+            t,
+            x: 0.0,
+            y: 0.0,
+            theta: 0.0,
+            x_cam: 0.0,
+            y_cam: 0.0,
+            e: [0.0; 3],
+            e_true: [0.0; 3],
+            s: [0.0; 3],
+            v: 0.0,
+            w: 0.0,
+            w_cmd: [0.0; 2],
+            clamped: false,
+            w_meas: [0.0; 2],
+            v_true: 0.0,
+            w_true: 0.0,
+            slip: [0.0; 2],
+            lat_slip: [0.0; 2],
+            mu: [0.8; 2],
+            encoder: [0; 2],
+            odo: [0.0; 3],
+            center_r: [0.0; 2],
+            radius_fit: None,
+            sensors_valid: 7,
+            estimate_mode: "truth",
+            segments: [None, None, None],
+        };
+        let lines = || std::fs::read_to_string(&path).unwrap().lines().count();
+        // A 2 Hz log: the row at t = 1 s flushes the three rows so far.
+        for k in 0..3 {
+            log.push(&row(k as f64 * 0.5)).unwrap();
+        }
+        assert_eq!(lines(), 4);
+        log.push(&row(1.5)).unwrap();
+        assert_eq!(lines(), 4);
+        log.push(&row(2.0)).unwrap();
+        assert_eq!(lines(), 6);
+        log.finish().unwrap();
     }
 }
