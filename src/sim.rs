@@ -35,6 +35,10 @@ pub enum Outcome {
     Ok,
     /// The line was lost for good: at the end no sensor had seen it for `LOST_AFTER` s.
     Lost,
+    /// The robot hardly moved: its centre covered less than [`STALL_DISTANCE`] in a run
+    /// meant to track (see [`STALL_MIN_REFERENCE`]), e.g. wheels that cannot move a huge
+    /// mass, or zero wheel-speed limits.
+    Stalled,
     /// The robot centre left the floor.
     LeftFloor,
     /// The state became non-finite.
@@ -47,6 +51,7 @@ impl Outcome {
         match self {
             Self::Ok => "ok",
             Self::Lost => "lost",
+            Self::Stalled => "stalled",
             Self::LeftFloor => "left_floor",
             Self::Diverged => "diverged",
         }
@@ -57,6 +62,15 @@ impl Outcome {
 /// it ends has outcome `lost`, s. The run is not cut short: the estimator dead-reckons while
 /// the line is out of sight, and a robot may well come back to it.
 pub const LOST_AFTER: f64 = 3.0;
+
+/// A run whose robot centre covers less than this path length ends with outcome `stalled`
+/// (when it was meant to track, see [`STALL_MIN_REFERENCE`]), m.
+pub const STALL_DISTANCE: f64 = 0.03;
+
+/// A run is meant to track when its reference motion, |w_ref| R T (reference angular rate,
+/// circle radius, simulated time), is at least this long, m: ten times [`STALL_DISTANCE`], so
+/// that a short run, or one with w_ref = 0, is never called stalled.
+pub const STALL_MIN_REFERENCE: f64 = 10.0 * STALL_DISTANCE;
 
 /// Wall-clock time spent per stage, s (for benchmarks; never written to logs).
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
@@ -85,6 +99,10 @@ pub struct Simulation {
     command: WheelCommand,
     last_smc: SmcOutput,
     lost_since: Option<f64>,
+    /// Path length of the robot centre over the control ticks so far, m.
+    path_length: f64,
+    /// Robot centre at the last control tick, m.
+    last_position: Option<[f64; 2]>,
     outcome: Outcome,
     warnings: Vec<String>,
     /// Wall time per stage.
@@ -129,6 +147,8 @@ impl Simulation {
                 u: [0.0; 2],
             },
             lost_since: None,
+            path_length: 0.0,
+            last_position: None,
             outcome: Outcome::Ok,
             warnings: Vec::new(),
             times: StageTimes::default(),
@@ -156,14 +176,30 @@ impl Simulation {
     }
 
     /// How the run ended (so far): `lost` once the line has been out of sight for
-    /// [`LOST_AFTER`] s up to now.
+    /// [`LOST_AFTER`] s up to now; else `stalled` if the robot has not covered
+    /// [`STALL_DISTANCE`] in a run meant to track.
     pub fn outcome(&self) -> Outcome {
         match (self.outcome, self.lost_since) {
             (Outcome::Ok, Some(t0)) if self.time().min(self.sc.duration) - t0 >= LOST_AFTER => {
                 Outcome::Lost
             }
+            (Outcome::Ok, _) if self.stalled() => Outcome::Stalled,
             (o, _) => o,
         }
+    }
+
+    /// Path length of the robot centre so far, sampled at the control ticks, m.
+    pub fn path_length(&self) -> f64 {
+        self.path_length
+    }
+
+    /// Length of the reference motion so far, |w_ref| R T, m.
+    pub fn reference_length(&self) -> f64 {
+        self.sc.controller.w_ref.abs() * self.sc.track.radius * self.time().min(self.sc.duration)
+    }
+
+    fn stalled(&self) -> bool {
+        self.reference_length() >= STALL_MIN_REFERENCE && self.path_length < STALL_DISTANCE
     }
 
     /// Records a warning for the summary.
@@ -232,10 +268,9 @@ impl Simulation {
         Ok(None)
     }
 
-    /// Runs to the end, collecting every row.
+    /// Runs to the end, collecting every row (in memory: for tests and short runs).
     pub fn run_to_end(&mut self) -> Result<Vec<LogRow>, SimError> {
-        let mut rows =
-            Vec::with_capacity((self.sc.duration * self.sc.controller.rate) as usize + 2);
+        let mut rows = Vec::new();
         while let Some(r) = self.next_row()? {
             rows.push(r);
         }
@@ -293,6 +328,10 @@ impl Simulation {
         self.times.control += t0.elapsed().as_secs_f64();
         let st = self.plant.state();
         let pose = st.pose;
+        if let Some([x0, y0]) = self.last_position {
+            self.path_length += (pose.x - x0).hypot(pose.y - y0);
+        }
+        self.last_position = Some([pose.x, pose.y]);
         let (e_true, _) = true_errors(&pose, self.sc.track.center, self.sc.track.radius);
         let ocam = pose.to_global([0.0, self.sc.track.radius]);
         LogRow {
