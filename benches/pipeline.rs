@@ -1,25 +1,37 @@
 //! The closed loop, in memory: simulated seconds per wall second.
 //!
 //! `cargo bench --bench pipeline`; the CLI's `pixytrack bench` prints the same with the time
-//! per stage.
+//! per stage and the peak memory.
+//!
+//! `one_hour` runs an hour of simulated time with the kinematic plant and ideal sensing: a run
+//! holds nothing that grows with its duration (rows stream to the log, the plots take a
+//! thinned trace). The full pipeline's hour (rapier plant, rendered cameras) takes minutes
+//! to hours of wall time on a software renderer, too long for this harness; its peak memory
+//! is measured with
+//! `/usr/bin/time -v pixytrack run --set duration=3600 --no-video --out DIR`.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use pixytrack::config::Scenario;
 use pixytrack::run::{run, RunOptions};
+
+fn kinematic(sensors: &str, duration: f64) -> Scenario {
+    Scenario::builtin(
+        "paper-fig5",
+        &[
+            format!("sensors.model={sensors}"),
+            "plant.model=kinematic".into(),
+            format!("duration={duration}"),
+        ],
+    )
+    .expect("built-in scenario")
+}
 
 fn kinematic_loop(c: &mut Criterion) {
     let mut g = c.benchmark_group("closed_loop_20s");
     // One element = one simulated second.
     g.throughput(Throughput::Elements(20));
     for sensors in ["truth", "geometric"] {
-        let sc = Scenario::builtin(
-            "paper-fig5",
-            &[
-                format!("sensors.model={sensors}"),
-                "plant.model=kinematic".into(),
-            ],
-        )
-        .expect("built-in scenario");
+        let sc = kinematic(sensors, 20.0);
         let opts = RunOptions::in_memory();
         g.bench_function(format!("kinematic_{sensors}"), |b| {
             b.iter(|| run(&sc, &opts, |_| {}).expect("run"))
@@ -28,5 +40,30 @@ fn kinematic_loop(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, kinematic_loop);
+fn one_hour(c: &mut Criterion) {
+    let mut g = c.benchmark_group("one_hour");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(3600));
+    let sc = kinematic("truth", 3600.0);
+    // With every output but the video, into a temporary folder: the log streams to disk.
+    let dir = tempfile::tempdir().expect("temporary folder");
+    let opts = RunOptions {
+        out_dir: Some(dir.path().join("out")),
+        plots: true,
+        ..RunOptions::in_memory()
+    };
+    g.bench_function("kinematic_truth_3600s", |b| {
+        b.iter(|| {
+            let r = run(&sc, &opts, |_| {}).expect("run");
+            assert!(
+                r.rows.is_empty()
+                    && r.trace.len() <= pixytrack::output::plots::Trace::DEFAULT_CAP + 1
+            );
+            r
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, kinematic_loop, one_hour);
 criterion_main!(benches);

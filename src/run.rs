@@ -1,14 +1,21 @@
-//! One run of a scenario into an output folder: `log.csv`, `summary.json`, `plots/`.
+//! One run of a scenario into an output folder: `log.csv`, `summary.json`, `plots/`, video.
+//!
+//! A run holds nothing in memory that grows with its duration: rows stream to `log.csv` as
+//! they are made, the summary is computed online ([`MetricsAcc`]) and the plots are drawn
+//! from a thinned [`Trace`]. The folder is locked for the run and its files replace those of
+//! an earlier run only when it ends (see [`crate::output::folder`]).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::config::Scenario;
 use crate::output::compose::{compose_frame, InsetOverlay};
-use crate::output::log::{CsvLog, LogRow, OutputError};
-use crate::output::plots;
-use crate::output::summary::{Metrics, Summary};
+use crate::output::folder::OutputFolder;
+use crate::output::log::{CsvLog, LogRow};
+use crate::output::plots::{self, Trace};
+use crate::output::summary::{MetricsAcc, Summary};
 use crate::output::video::{VideoError, VideoFormat, VideoWriter};
+use crate::output::OutputError;
 use crate::scene::{Scene, SharedScene};
 use crate::sim::{SimError, Simulation, StageTimes};
 use crate::track::Circle;
@@ -43,16 +50,28 @@ pub struct RunOptions {
     /// Set (e.g. by a Ctrl-C handler) to stop the run early: it ends cleanly with outcome
     /// `interrupted` and writes its summary, plots and the video so far.
     pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// Keep every log row in [`RunReport::rows`] (tests, short runs: memory grows with the
+    /// duration, about 0.5 kB a row); otherwise rows only stream to `log.csv`.
+    pub keep_rows: bool,
 }
 
 impl RunOptions {
-    /// Everything in memory: no folder, no plots, no video (tests, benchmarks, sweeps).
+    /// No folder, no plots, no video, no rows kept: only the summary (benchmarks, sweeps).
     pub fn in_memory() -> Self {
         Self {
             out_dir: None,
             plots: false,
             video: None,
             stop: None,
+            keep_rows: false,
+        }
+    }
+
+    /// Like [`RunOptions::in_memory`], and every row kept in [`RunReport::rows`] (tests).
+    pub fn with_rows() -> Self {
+        Self {
+            keep_rows: true,
+            ..Self::in_memory()
         }
     }
 }
@@ -64,6 +83,7 @@ impl Default for RunOptions {
             plots: true,
             video: None,
             stop: None,
+            keep_rows: false,
         }
     }
 }
@@ -71,8 +91,10 @@ impl Default for RunOptions {
 /// The result of a run.
 #[derive(Debug, Clone)]
 pub struct RunReport {
-    /// Every log row.
+    /// Every log row if [`RunOptions::keep_rows`] was set, else empty.
     pub rows: Vec<LogRow>,
+    /// The rows thinned for plots (bounded: see [`Trace`]).
+    pub trace: Trace,
     /// The summary (also written as `summary.json`).
     pub summary: Summary,
     /// Wall time per stage.
@@ -85,12 +107,21 @@ pub struct RunReport {
     pub video_frames: u64,
 }
 
-/// Builds the summary of a finished simulation.
+/// Builds the summary of a finished simulation from all its rows.
 pub fn summarize(sim: &Simulation, rows: &[LogRow], wall_time: f64) -> Summary {
+    let mut acc = MetricsAcc::new(1.0 / sim.scenario().controller.rate);
+    for r in rows {
+        acc.push(r);
+    }
+    summarize_online(sim, &acc, wall_time)
+}
+
+/// Builds the summary of a finished simulation from its rows' online metrics.
+pub fn summarize_online(sim: &Simulation, acc: &MetricsAcc, wall_time: f64) -> Summary {
     let sc = sim.scenario();
-    let m = Metrics::of(rows, 1.0 / sc.controller.rate);
+    let m = acc.finish();
     let circle = Circle::from_track(&sc.track);
-    let last = rows.last();
+    let last = acc.last();
     let final_radius_error = last.map_or(f64::NAN, |r| circle.radial_error([r.x, r.y]).abs());
     let sim_time = sim.time().min(sc.duration);
     let mut warnings = sim.warnings().to_vec();
@@ -98,6 +129,15 @@ pub fn summarize(sim: &Simulation, rows: &[LogRow], wall_time: f64) -> Summary {
         warnings.push(format!(
             "the line was lost: no sensor saw it during the last {} s or more",
             crate::sim::LOST_AFTER
+        ));
+    }
+    if sim.outcome() == crate::sim::Outcome::Stalled {
+        warnings.push(format!(
+            "the robot stalled: its centre moved {:.4} m in {sim_time} s, less than {} m, \
+             while the reference motion is {:.3} m",
+            sim.path_length(),
+            crate::sim::STALL_DISTANCE,
+            sim.reference_length()
         ));
     }
     Summary {
@@ -127,7 +167,7 @@ pub fn summarize(sim: &Simulation, rows: &[LogRow], wall_time: f64) -> Summary {
         warnings,
         adapter: sim.sensing().adapter(),
         version: env!("CARGO_PKG_VERSION").to_string(),
-        ticks: rows.len(),
+        ticks: acc.rows(),
         steps: sim.steps(),
         wall_time,
         real_time_factor: if wall_time > 0.0 {
@@ -140,7 +180,12 @@ pub fn summarize(sim: &Simulation, rows: &[LogRow], wall_time: f64) -> Summary {
 
 /// Writes `summary.json` into `dir`.
 pub fn write_summary(dir: &Path, s: &Summary) -> Result<(), OutputError> {
-    let path = dir.join("summary.json");
+    write_summary_to(&dir.join("summary.json"), s)
+}
+
+/// Writes a summary as pretty JSON to `path`.
+fn write_summary_to(path: &Path, s: &Summary) -> Result<(), OutputError> {
+    let path = path.to_path_buf();
     let mut text = serde_json::to_string_pretty(s).map_err(|e| OutputError::Io {
         path: path.display().to_string(),
         source: std::io::Error::other(e),
@@ -327,23 +372,28 @@ fn inset_of_segment(s: Option<&crate::estimate::Segment>, footprint: [f64; 2]) -
 }
 
 /// Runs a scenario to its end. `on_row` sees each row as it is made (progress bars).
+///
+/// With an output folder, the folder is locked for the run (a second run into it fails at
+/// once) and the files are moved into place when the run ends, replacing every output of an
+/// earlier run; a run that fails leaves the earlier run's files as they were.
 pub fn run(
     sc: &Scenario,
     opts: &RunOptions,
     mut on_row: impl FnMut(&LogRow),
 ) -> Result<RunReport, RunError> {
     let start = Instant::now();
-    let mut sim = Simulation::new(sc)?;
-    let mut log = match &opts.out_dir {
-        Some(d) => {
-            std::fs::create_dir_all(d).map_err(|e| OutputError::io(d, e))?;
-            Some(CsvLog::create(&d.join("log.csv"))?)
-        }
+    let mut folder = match &opts.out_dir {
+        Some(d) => Some(OutputFolder::open(d)?),
         None => None,
     };
-    let mut video = match (&opts.out_dir, opts.video) {
-        (Some(d), Some(fmt)) => {
-            let path = d.join(format!("video.{}", fmt.extension()));
+    let mut sim = Simulation::new(sc)?;
+    let mut log = match &folder {
+        Some(f) => Some(CsvLog::create(&f.staged("log.csv"))?),
+        None => None,
+    };
+    let mut video = match (&folder, opts.video) {
+        (Some(f), Some(fmt)) => {
+            let path = f.staged(&format!("video.{}", fmt.extension()));
             match Video::open(sc, &sim, &path, fmt) {
                 Ok(v) => Some(v),
                 // Ideal sensing needs no GPU: without one, the run goes on without a video.
@@ -357,7 +407,9 @@ pub fn run(
         _ => None,
     };
     let footprint = crate::track::SensorRig::of(sc).footprint;
-    let mut rows = Vec::with_capacity((sc.duration * sc.controller.rate) as usize + 2);
+    let mut metrics = MetricsAcc::new(1.0 / sc.controller.rate);
+    let mut trace = Trace::default();
+    let mut rows = Vec::new();
     let stopped = || {
         opts.stop
             .as_ref()
@@ -376,7 +428,11 @@ pub fn run(
             v.on_row(&sim, &row, footprint)?;
         }
         on_row(&row);
-        rows.push(row);
+        metrics.push(&row);
+        trace.push(&row);
+        if opts.keep_rows {
+            rows.push(row);
+        }
     }
     if let Some(l) = log {
         l.finish()?;
@@ -391,28 +447,30 @@ pub fn run(
         None => (0.0, 0),
     };
     let wall = start.elapsed().as_secs_f64();
-    let mut summary = summarize(&sim, &rows, wall);
+    let mut summary = summarize_online(&sim, &metrics, wall);
     if interrupted {
         summary.outcome = "interrupted".to_string();
-        let t = rows.last().map_or(0.0, |r| r.t);
+        let t = metrics.last().map_or(0.0, |r| r.t);
         summary
             .warnings
             .push(format!("the run was interrupted at t = {t:.3} s"));
     }
-    if let Some(d) = &opts.out_dir {
-        write_summary(d, &summary)?;
+    if let Some(f) = folder.as_mut() {
+        write_summary_to(&f.staged("summary.json"), &summary)?;
         if opts.plots {
             plots::write_all(
-                &d.join("plots"),
-                &rows,
+                &f.staged("plots"),
+                &trace,
                 sc.track.center,
                 sc.track.radius,
                 sc.display_name(),
             )?;
         }
+        f.commit()?;
     }
     Ok(RunReport {
         rows,
+        trace,
         summary,
         times: sim.times.clone(),
         sensing_stages: sim.sensing().stage_times(),

@@ -9,7 +9,7 @@ use pixytrack::track::{Pose, SensorRig};
 use pixytrack::vision::{calib, Extractor, WorkingImage};
 
 fn opts() -> RunOptions {
-    RunOptions::in_memory()
+    RunOptions::with_rows()
 }
 
 fn run_with(name: &str, sets: &[&str]) -> RunReport {
@@ -247,7 +247,7 @@ fn full_pipeline_is_deterministic() {
             &sc,
             &RunOptions {
                 out_dir: Some(out.clone()),
-                ..RunOptions::in_memory()
+                ..RunOptions::with_rows()
             },
             |_| {},
         )

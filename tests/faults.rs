@@ -189,7 +189,7 @@ fn golden_frames_of_an_occluded_and_a_faded_view() {
 }
 
 fn run_rows(sc: &Scenario) -> pixytrack::run::RunReport {
-    run(sc, &RunOptions::in_memory(), |_| {}).unwrap()
+    run(sc, &RunOptions::with_rows(), |_| {}).unwrap()
 }
 
 #[test]

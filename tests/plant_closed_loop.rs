@@ -9,7 +9,7 @@ use pixytrack::run::{run, RunOptions, RunReport};
 fn run_to(sc: &Scenario, dir: &Path) -> RunReport {
     let opts = RunOptions {
         out_dir: Some(dir.to_path_buf()),
-        ..RunOptions::in_memory()
+        ..RunOptions::with_rows()
     };
     run(sc, &opts, |_| {}).expect("run")
 }
@@ -102,7 +102,7 @@ fn slip_patch_scenario_slides_only_on_the_patch() {
     // robot needs 1.2 m/s^2 of centripetal force, more than mu g = 0.98 m/s^2 on the patch:
     // it slides sideways there, and nowhere else.
     let sc = scenario_file("slip-patch");
-    let r = run(&sc, &RunOptions::in_memory(), |_| {}).unwrap();
+    let r = run(&sc, &RunOptions::with_rows(), |_| {}).unwrap();
     assert_eq!(r.summary.outcome, "ok");
     let on_patch = |mu: f64| (mu - 0.1).abs() < 1e-6;
     let mut max_on: f64 = 0.0;
@@ -127,7 +127,7 @@ fn slip_patch_scenario_slides_only_on_the_patch() {
 fn low_friction_scenario_runs_and_slips_at_the_start() {
     let sc = scenario_file("low-friction");
     assert!(sc.floor.zones.is_empty() && sc.floor.mu == 0.2);
-    let r = run(&sc, &RunOptions::in_memory(), |_| {}).unwrap();
+    let r = run(&sc, &RunOptions::with_rows(), |_| {}).unwrap();
     assert_eq!(r.summary.outcome, "ok");
     assert!(r.rows.iter().all(|row| (row.mu[0] - 0.2).abs() < 1e-6));
     // The first command asks for 0.69 m/s at once; traction allows 0.2 g.

@@ -356,7 +356,7 @@ fn halving_dt_changes_open_loop_paper_fig5_by_under_1mm() {
         &["plant.model=kinematic".into(), "sensors.model=truth".into()],
     )
     .unwrap();
-    let k = run(&base, &RunOptions::in_memory(), |_| {}).unwrap();
+    let k = run(&base, &RunOptions::with_rows(), |_| {}).unwrap();
     let hold = 0.02;
     let cmd_at = |t: f64| {
         let i = ((t * base.controller.rate).floor() as usize).min(k.rows.len() - 1);

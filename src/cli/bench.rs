@@ -37,6 +37,7 @@ pub fn execute(a: &BenchArgs) -> anyhow::Result<ExitCode> {
             .video
             .then_some(pixytrack::output::video::VideoFormat::Mp4),
         stop: None,
+        keep_rows: false,
     };
     let mut best: Option<(f64, pixytrack::run::RunReport)> = None;
     for _ in 0..a.repeat.max(1) {
@@ -87,5 +88,15 @@ pub fn execute(a: &BenchArgs) -> anyhow::Result<ExitCode> {
     }
     let other = wall - r.times.physics - r.times.sensing - r.times.control - r.video_time;
     row("other (log, setup)", other);
+    if let Some(kb) = peak_rss_kib() {
+        println!("peak memory (resident): {:.1} MiB", kb as f64 / 1024.0);
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The process's peak resident set size (`VmHWM`), KiB, where the system reports it.
+fn peak_rss_kib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }

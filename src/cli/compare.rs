@@ -81,7 +81,7 @@ pub fn execute(a: &CompareArgs) -> anyhow::Result<ExitCode> {
                         s.time_line_lost,
                         s.real_time_factor
                     );
-                    runs.push((format!("{plant} / {sensing}"), r.rows));
+                    runs.push((format!("{plant} / {sensing}"), r.trace));
                 }
                 Err(e) => {
                     let _ = writeln!(md, "| {plant} | {sensing} | error: {e} | | | | | | | | |");

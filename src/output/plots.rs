@@ -11,7 +11,8 @@ use std::sync::Once;
 
 use plotters::prelude::*;
 
-use super::log::{LogRow, OutputError};
+use super::log::LogRow;
+use super::OutputError;
 
 /// The embedded font used by every plot.
 pub static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
@@ -22,6 +23,156 @@ pub(crate) fn register_font() {
         // The font is embedded and known valid; a failure here would only lose the labels.
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
     });
+}
+
+/// What the plots need of one control tick (see [`LogRow`] for units).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlotPoint {
+    /// Simulated time, s.
+    pub t: f64,
+    /// Robot centre in {G}, m.
+    pub x: f64,
+    /// See `x`.
+    pub y: f64,
+    /// Tracking point O_cam in {G}, m.
+    pub x_cam: f64,
+    /// See `x_cam`.
+    pub y_cam: f64,
+    /// Estimated errors, m, m, rad.
+    pub e: [f64; 3],
+    /// True errors, m, m, rad.
+    pub e_true: [f64; 3],
+    /// SMC linear velocity, m/s.
+    pub v: f64,
+    /// SMC angular velocity, rad/s.
+    pub w: f64,
+    /// Commanded wheel speeds (right, left), rad/s.
+    pub w_cmd: [f64; 2],
+    /// Measured wheel speeds (right, left), rad/s.
+    pub w_meas: [f64; 2],
+}
+
+impl From<&LogRow> for PlotPoint {
+    fn from(r: &LogRow) -> Self {
+        Self {
+            t: r.t,
+            x: r.x,
+            y: r.y,
+            x_cam: r.x_cam,
+            y_cam: r.y_cam,
+            e: r.e,
+            e_true: r.e_true,
+            v: r.v,
+            w: r.w,
+            w_cmd: r.w_cmd,
+            w_meas: r.w_meas,
+        }
+    }
+}
+
+/// A run's rows thinned for plotting, in bounded memory: every row while the run has at
+/// most [`Trace::DEFAULT_CAP`] of them (every shipped scenario: its plots show every row),
+/// then every 2nd, 4th, ... row (the stride doubles each time the cap is reached), plus the
+/// last row. A plot is at most a few thousand pixels wide, so no detail a plot can show is
+/// lost, and a run of any duration holds at most the cap of points.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trace {
+    kept: Vec<PlotPoint>,
+    /// The last row, when it is not among `kept`.
+    tail: Option<PlotPoint>,
+    cap: usize,
+    stride: u64,
+    seen: u64,
+    estimated: bool,
+}
+
+impl Default for Trace {
+    fn default() -> Self {
+        Self::with_cap(Self::DEFAULT_CAP)
+    }
+}
+
+impl Trace {
+    /// Points kept at most by [`Trace::default`] (about 5 MB; 9 minutes at 60 Hz before any
+    /// thinning).
+    pub const DEFAULT_CAP: usize = 1 << 15;
+
+    /// An empty trace that keeps at most `cap` points (at least 2) before the last row.
+    pub fn with_cap(cap: usize) -> Self {
+        Self {
+            kept: Vec::new(),
+            tail: None,
+            cap: cap.max(2),
+            stride: 1,
+            seen: 0,
+            estimated: false,
+        }
+    }
+
+    /// The trace of all `rows`.
+    pub fn from_rows(rows: &[LogRow]) -> Self {
+        let mut t = Self::default();
+        for r in rows {
+            t.push(r);
+        }
+        t
+    }
+
+    /// Adds the next row.
+    pub fn push(&mut self, r: &LogRow) {
+        self.estimated |= r.e != r.e_true;
+        let p = PlotPoint::from(r);
+        if self.seen % self.stride == 0 {
+            if self.kept.len() == self.cap {
+                // Keep rows 0, 2 stride, 4 stride, ...: those at the doubled stride.
+                let mut k = 0;
+                self.kept.retain(|_| {
+                    k += 1;
+                    k % 2 == 1
+                });
+                self.stride *= 2;
+            }
+            if self.seen % self.stride == 0 {
+                self.kept.push(p);
+                self.tail = None;
+            } else {
+                self.tail = Some(p);
+            }
+        } else {
+            self.tail = Some(p);
+        }
+        self.seen += 1;
+    }
+
+    /// The points to plot, in time order.
+    pub fn iter(&self) -> impl Iterator<Item = &PlotPoint> + Clone {
+        self.kept.iter().chain(self.tail.as_ref())
+    }
+
+    /// Number of points held (what a run keeps in memory for its plots).
+    pub fn len(&self) -> usize {
+        self.kept.len() + usize::from(self.tail.is_some())
+    }
+
+    /// Whether no row was added.
+    pub fn is_empty(&self) -> bool {
+        self.seen == 0
+    }
+
+    /// Rows added.
+    pub fn rows_seen(&self) -> u64 {
+        self.seen
+    }
+
+    /// One point is kept every `stride` rows.
+    pub fn stride(&self) -> u64 {
+        self.stride
+    }
+
+    /// Whether any row's estimated errors differ from the true ones.
+    pub fn estimated(&self) -> bool {
+        self.estimated
+    }
 }
 
 fn plot_err(path: &Path, e: impl std::fmt::Display) -> OutputError {
@@ -74,7 +225,7 @@ fn square_view(
 /// Draws all four figures into `dir` (created if missing).
 pub fn write_all(
     dir: &Path,
-    rows: &[LogRow],
+    rows: &Trace,
     center: [f64; 2],
     radius: f64,
     title: &str,
@@ -91,7 +242,7 @@ pub fn write_all(
 /// Figs. 5/8: trajectories of the robot centre and O_cam, and the reference circle.
 pub fn trajectory(
     path: &Path,
-    rows: &[LogRow],
+    rows: &Trace,
     center: [f64; 2],
     radius: f64,
     title: &str,
@@ -139,7 +290,7 @@ pub fn trajectory(
         .map_err(|e| plot_err(path, e))?
         .label("tracking point O_cam")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-    if let Some(r) = rows.first() {
+    if let Some(r) = rows.iter().next() {
         chart
             .draw_series(std::iter::once(Circle::new((r.x, r.y), 5, BLUE.filled())))
             .map_err(|e| plot_err(path, e))?;
@@ -208,13 +359,13 @@ const LIGHT_BLUE: RGBColor = RGBColor(150, 150, 240);
 const LIGHT_GREEN: RGBColor = RGBColor(150, 220, 150);
 
 /// Figs. 6/9-11: tracking errors against time (true, and the estimate the SMC used).
-pub fn errors(path: &Path, rows: &[LogRow], title: &str) -> Result<(), OutputError> {
+pub fn errors(path: &Path, rows: &Trace, title: &str) -> Result<(), OutputError> {
     let s = |k: usize, est: bool| -> Vec<(f64, f64)> {
         rows.iter()
             .map(|r| (r.t, if est { r.e[k] } else { r.e_true[k] }))
             .collect()
     };
-    let estimated = rows.iter().any(|r| r.e != r.e_true);
+    let estimated = rows.estimated();
     let mut series = vec![
         ("e1 (m)", RED, s(0, false)),
         ("e2 (m)", BLUE, s(1, false)),
@@ -229,8 +380,8 @@ pub fn errors(path: &Path, rows: &[LogRow], title: &str) -> Result<(), OutputErr
 }
 
 /// Fig. 7: wheel speeds, commanded and measured.
-pub fn wheels(path: &Path, rows: &[LogRow], title: &str) -> Result<(), OutputError> {
-    let s = |f: &dyn Fn(&LogRow) -> f64| rows.iter().map(|r| (r.t, f(r))).collect::<Vec<_>>();
+pub fn wheels(path: &Path, rows: &Trace, title: &str) -> Result<(), OutputError> {
+    let s = |f: &dyn Fn(&PlotPoint) -> f64| rows.iter().map(|r| (r.t, f(r))).collect::<Vec<_>>();
     let series = vec![
         ("right commanded", RED, s(&|r| r.w_cmd[0])),
         ("left commanded", BLUE, s(&|r| r.w_cmd[1])),
@@ -247,7 +398,7 @@ pub fn wheels(path: &Path, rows: &[LogRow], title: &str) -> Result<(), OutputErr
 
 /// Fig. 12: ratio of the SMC's linear and angular velocity. Points with |w| < 1e-3 rad/s
 /// are left out (the ratio is unbounded there).
-pub fn v_over_w(path: &Path, rows: &[LogRow], title: &str) -> Result<(), OutputError> {
+pub fn v_over_w(path: &Path, rows: &Trace, title: &str) -> Result<(), OutputError> {
     let pts: Vec<(f64, f64)> = rows
         .iter()
         .filter(|r| r.w.abs() > 1e-3)
@@ -275,7 +426,7 @@ const PALETTE: [RGBColor; 6] = [
 /// (`compare_errors.png`).
 pub fn compare(
     dir: &Path,
-    runs: &[(String, Vec<LogRow>)],
+    runs: &[(String, Trace)],
     center: [f64; 2],
     radius: f64,
     title: &str,
@@ -351,4 +502,72 @@ pub fn compare(
         "e2_true (m)",
         &series,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(t: f64) -> LogRow {
+        LogRow {
+            t,
+            x: t,
+            y: 0.0,
+            theta: 0.0,
+            x_cam: 0.0,
+            y_cam: 0.0,
+            e: [0.0; 3],
+            e_true: [0.0; 3],
+            s: [0.0; 3],
+            v: 0.0,
+            w: 0.0,
+            w_cmd: [0.0; 2],
+            clamped: false,
+            w_meas: [0.0; 2],
+            v_true: 0.0,
+            w_true: 0.0,
+            slip: [0.0; 2],
+            lat_slip: [0.0; 2],
+            mu: [0.8; 2],
+            encoder: [0; 2],
+            odo: [0.0; 3],
+            center_r: [0.0; 2],
+            radius_fit: None,
+            sensors_valid: 7,
+            estimate_mode: "truth",
+            segments: [None, None, None],
+        }
+    }
+
+    #[test]
+    fn a_trace_keeps_every_row_up_to_its_cap_then_thins() {
+        let mut t = Trace::with_cap(8);
+        for k in 0..8 {
+            t.push(&row(k as f64));
+        }
+        let ts: Vec<f64> = t.iter().map(|p| p.t).collect();
+        assert_eq!(ts, [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]);
+        assert!(!t.estimated());
+        for k in 8..=20 {
+            t.push(&row(k as f64));
+        }
+        // Stride 4 after two halvings: rows 0, 4, 8, 12, 16, 20.
+        let ts: Vec<f64> = t.iter().map(|p| p.t).collect();
+        assert_eq!(ts, [0.0, 4.0, 8.0, 12.0, 16.0, 20.0]);
+        assert_eq!(t.stride(), 4);
+        t.push(&row(21.0));
+        // The last row is always there.
+        assert_eq!(t.iter().last().unwrap().t, 21.0);
+        assert_eq!(t.len(), 7);
+        assert_eq!(t.rows_seen(), 22);
+        let mut r = row(22.0);
+        r.e[0] = 0.1;
+        t.push(&r);
+        assert!(t.estimated());
+        // However long the run, at most the cap plus the last row.
+        for k in 23..100_000 {
+            t.push(&row(k as f64));
+            assert!(t.len() <= 9);
+        }
+    }
 }

@@ -24,7 +24,7 @@ pub struct Summary {
     pub plant: String,
     /// Sensor model.
     pub sensors: String,
-    /// How the run ended: ok, lost, left_floor, diverged, interrupted.
+    /// How the run ended: ok, lost, stalled, left_floor, diverged, interrupted.
     pub outcome: String,
     /// First time after which |e1_true|, |e2_true| < 0.02 m and |e3_true| < 0.02 rad hold
     /// until the end, s; `null` if never.
@@ -114,54 +114,123 @@ fn settled(r: &LogRow) -> bool {
 impl Metrics {
     /// Computes the metrics of a run's rows (one per control tick, `period` s apart).
     pub fn of(rows: &[LogRow], period: f64) -> Self {
-        let mut m = Metrics::default();
-        if rows.is_empty() {
-            return m;
-        }
-        let n = rows.len() as f64;
+        let mut acc = MetricsAcc::new(period);
         for r in rows {
-            for k in 0..3 {
-                m.rms[k] += r.e_true[k] * r.e_true[k];
-                m.max_abs[k] = m.max_abs[k].max(r.e_true[k].abs());
-                m.max_estimate_error[k] = m.max_estimate_error[k].max((r.e[k] - r.e_true[k]).abs());
-            }
-            if r.sensors_valid == 0 {
-                m.time_line_lost += period;
-            }
-            if r.clamped {
-                m.time_clamped += period;
-            }
-            let slip = r.slip[0].abs().max(r.slip[1].abs());
-            m.max_slip = m.max_slip.max(slip);
-            if slip > SLIP_THRESHOLD {
-                m.time_slipping += period;
-            }
-            m.max_lateral_slip = m
-                .max_lateral_slip
-                .max(r.lat_slip[0].abs())
-                .max(r.lat_slip[1].abs());
-            match m.modes.iter_mut().find(|(k, _)| k == r.estimate_mode) {
-                Some((_, c)) => *c += 1,
-                None => m.modes.push((r.estimate_mode.to_string(), 1)),
-            }
+            acc.push(r);
         }
+        acc.finish()
+    }
+}
+
+/// [`Metrics`] computed online, one row at a time, in constant memory: the sums are added in
+/// row order, so the result is bit-identical to [`Metrics::of`] on all the rows.
+#[derive(Debug, Clone)]
+pub struct MetricsAcc {
+    period: f64,
+    m: Metrics,
+    rows: usize,
+    /// Time of the row after the last row outside the settling band (`None` while the last
+    /// row seen is outside it).
+    settle_time: Option<f64>,
+    /// Whether any row was outside the settling band.
+    ever_unsettled: bool,
+    /// Max |e2_true| over the rows from the settle time on.
+    e2_after_settle: f64,
+    /// Time of the first row.
+    first_t: f64,
+    /// The last row seen.
+    last: Option<LogRow>,
+}
+
+impl MetricsAcc {
+    /// An empty accumulator for rows `period` s apart.
+    pub fn new(period: f64) -> Self {
+        Self {
+            period,
+            m: Metrics::default(),
+            rows: 0,
+            settle_time: None,
+            ever_unsettled: false,
+            e2_after_settle: 0.0,
+            first_t: f64::NAN,
+            last: None,
+        }
+    }
+
+    /// Adds one row.
+    pub fn push(&mut self, r: &LogRow) {
+        let m = &mut self.m;
+        let period = self.period;
+        for k in 0..3 {
+            m.rms[k] += r.e_true[k] * r.e_true[k];
+            m.max_abs[k] = m.max_abs[k].max(r.e_true[k].abs());
+            m.max_estimate_error[k] = m.max_estimate_error[k].max((r.e[k] - r.e_true[k]).abs());
+        }
+        if r.sensors_valid == 0 {
+            m.time_line_lost += period;
+        }
+        if r.clamped {
+            m.time_clamped += period;
+        }
+        let slip = r.slip[0].abs().max(r.slip[1].abs());
+        m.max_slip = m.max_slip.max(slip);
+        if slip > SLIP_THRESHOLD {
+            m.time_slipping += period;
+        }
+        m.max_lateral_slip = m
+            .max_lateral_slip
+            .max(r.lat_slip[0].abs())
+            .max(r.lat_slip[1].abs());
+        match m.modes.iter_mut().find(|(k, _)| k == r.estimate_mode) {
+            Some((_, c)) => *c += 1,
+            None => m.modes.push((r.estimate_mode.to_string(), 1)),
+        }
+        // The settle time is the time of the row one past the last row outside the band.
+        if self.rows == 0 {
+            self.first_t = r.t;
+        }
+        if settled(r) {
+            if self.settle_time.is_none() && self.ever_unsettled {
+                self.settle_time = Some(r.t);
+                self.e2_after_settle = 0.0;
+            }
+            self.e2_after_settle = self.e2_after_settle.max(r.e_true[1].abs());
+        } else {
+            self.ever_unsettled = true;
+            self.settle_time = None;
+        }
+        self.rows += 1;
+        self.last = Some(r.clone());
+    }
+
+    /// Rows added so far.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// The last row added.
+    pub fn last(&self) -> Option<&LogRow> {
+        self.last.as_ref()
+    }
+
+    /// The metrics of the rows added so far.
+    pub fn finish(&self) -> Metrics {
+        let mut m = self.m.clone();
+        if self.rows == 0 {
+            return Metrics::default();
+        }
+        let n = self.rows as f64;
         for k in 0..3 {
             m.rms[k] = (m.rms[k] / n).sqrt();
         }
-        // The settle index: one past the last row outside the band.
-        let settle_idx = match rows.iter().rposition(|r| !settled(r)) {
-            None => Some(0),
-            Some(i) if i + 1 < rows.len() => Some(i + 1),
-            Some(_) => None,
+        let settle = if self.ever_unsettled {
+            self.settle_time
+        } else {
+            Some(self.first_t)
         };
-        if let Some(i) = settle_idx {
-            m.settle_time = Some(rows[i].t);
-            m.max_abs_e2_after_settle = Some(
-                rows[i..]
-                    .iter()
-                    .map(|r| r.e_true[1].abs())
-                    .fold(0.0, f64::max),
-            );
+        if let Some(t) = settle {
+            m.settle_time = Some(t);
+            m.max_abs_e2_after_settle = Some(self.e2_after_settle);
         }
         m
     }
@@ -215,6 +284,73 @@ mod tests {
         assert_eq!(m.settle_time, Some(3.0));
         assert_eq!(m.max_abs_e2_after_settle, Some(0.015));
         assert_eq!(m.max_abs[0], 0.5);
+    }
+
+    /// The batch computation the online one replaced, kept as the oracle.
+    fn batch_settle(rows: &[LogRow]) -> (Option<f64>, Option<f64>) {
+        let idx = match rows.iter().rposition(|r| !settled(r)) {
+            None => Some(0),
+            Some(i) if i + 1 < rows.len() => Some(i + 1),
+            Some(_) => None,
+        };
+        match idx {
+            Some(i) => (
+                Some(rows[i].t),
+                Some(
+                    rows[i..]
+                        .iter()
+                        .map(|r| r.e_true[1].abs())
+                        .fold(0.0, f64::max),
+                ),
+            ),
+            None => (None, None),
+        }
+    }
+
+    #[test]
+    fn online_settle_time_and_rms_equal_the_batch_ones() {
+        // A deterministic walk in and out of the band, with NaNs.
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for case in 0..200 {
+            let n = 1 + case % 37;
+            let rows: Vec<LogRow> = (0..n)
+                .map(|k| {
+                    let mut e = [0.0; 3];
+                    for x in &mut e {
+                        let u = next();
+                        *x = if u < 0.02 {
+                            f64::NAN
+                        } else {
+                            (next() - 0.5) * 0.06 * u
+                        };
+                    }
+                    row(k as f64 * 0.1, e)
+                })
+                .collect();
+            let m = Metrics::of(&rows, 0.1);
+            let (t, e2) = batch_settle(&rows);
+            assert_eq!(
+                m.settle_time.map(f64::to_bits),
+                t.map(f64::to_bits),
+                "{case}"
+            );
+            assert_eq!(
+                m.max_abs_e2_after_settle.map(f64::to_bits),
+                e2.map(f64::to_bits),
+                "{case}"
+            );
+            for k in 0..3 {
+                let sum: f64 = rows.iter().map(|r| r.e_true[k] * r.e_true[k]).sum();
+                let rms = (sum / rows.len() as f64).sqrt();
+                assert_eq!(m.rms[k].to_bits(), rms.to_bits(), "{case}");
+            }
+        }
     }
 
     #[test]

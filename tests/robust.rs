@@ -1,0 +1,168 @@
+//! Runs that must not lose or corrupt results: bounded memory, an earlier run's outputs kept
+//! when a rerun fails, a robot that cannot move.
+
+use pixytrack::config::{PlantModel, Scenario, SensorModel};
+use pixytrack::output::plots::Trace;
+use pixytrack::run::{run, RunOptions};
+
+fn kinematic_truth(duration: f64) -> Scenario {
+    Scenario::builtin(
+        "paper-fig5",
+        &[
+            "plant.model=kinematic".into(),
+            "sensors.model=truth".into(),
+            format!("duration={duration}"),
+        ],
+    )
+    .unwrap()
+}
+
+/// A run holds nothing that grows with its duration: no rows, and a plot trace of at most
+/// the cap however many rows the run makes.
+#[test]
+fn a_long_kinematic_run_keeps_memory_bounded() {
+    let mut sc = kinematic_truth(100.0);
+    // 1 kHz control: 100 001 rows, three times the trace's cap.
+    sc.controller.rate = 1000.0;
+    let r = run(&sc, &RunOptions::in_memory(), |_| {}).unwrap();
+    assert_eq!(r.summary.ticks, 100_001);
+    assert!(r.rows.is_empty(), "rows are kept only when asked for");
+    assert_eq!(r.trace.rows_seen(), 100_001);
+    assert!(
+        r.trace.len() <= Trace::DEFAULT_CAP + 1,
+        "the trace holds {} points",
+        r.trace.len()
+    );
+    assert!(r.trace.len() > Trace::DEFAULT_CAP / 2);
+    assert_eq!(r.trace.stride(), 4);
+    // The last row is always in the trace (the end of the trajectory).
+    let last = r.trace.iter().last().unwrap();
+    assert!((last.t - 100.0).abs() < 1e-9, "{}", last.t);
+    // Opt-in: every row.
+    let short = kinematic_truth(1.0);
+    let r = run(&short, &RunOptions::with_rows(), |_| {}).unwrap();
+    assert_eq!(r.rows.len(), 61);
+    assert_eq!(r.trace.len(), 61);
+}
+
+/// The summary computed online equals the one computed from all the rows.
+#[test]
+fn the_online_summary_equals_the_summary_of_all_rows() {
+    let sc = Scenario::builtin(
+        "paper-fig9",
+        &[
+            "plant.model=kinematic".into(),
+            "sensors.model=geometric".into(),
+        ],
+    )
+    .unwrap();
+    let r = run(&sc, &RunOptions::with_rows(), |_| {}).unwrap();
+    let m = pixytrack::output::summary::Metrics::of(&r.rows, 1.0 / sc.controller.rate);
+    let s = &r.summary;
+    assert_eq!(s.settle_time, m.settle_time);
+    assert_eq!([s.rms_e1, s.rms_e2, s.rms_e3], m.rms);
+    assert_eq!([s.max_abs_e1, s.max_abs_e2, s.max_abs_e3], m.max_abs);
+    assert_eq!(s.max_abs_e2_after_settle, m.max_abs_e2_after_settle);
+    assert_eq!(s.max_estimate_error, m.max_estimate_error);
+    assert_eq!(s.time_line_lost, m.time_line_lost);
+    assert_eq!(s.estimate_modes, m.modes);
+    assert_eq!(s.ticks, r.rows.len());
+    assert_eq!(s.final_errors, r.rows.last().unwrap().e_true);
+    assert_eq!(Trace::from_rows(&r.rows), r.trace);
+}
+
+/// A rerun that dies part-way (here: a panic while rows are being made) leaves the earlier
+/// run's files exactly as they were, and no partial files.
+#[test]
+fn a_failed_rerun_keeps_the_previous_results() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let opts = RunOptions {
+        out_dir: Some(out.clone()),
+        plots: true,
+        ..RunOptions::in_memory()
+    };
+    run(&kinematic_truth(2.0), &opts, |_| {}).unwrap();
+    let files = [
+        "log.csv",
+        "summary.json",
+        "plots/trajectory.png",
+        "plots/errors.png",
+    ];
+    let before: Vec<Vec<u8>> = files
+        .iter()
+        .map(|f| std::fs::read(out.join(f)).unwrap())
+        .collect();
+    let longer = kinematic_truth(5.0);
+    let failed = std::panic::catch_unwind(|| {
+        run(&longer, &opts, |row| {
+            assert!(row.t < 3.0, "a failure late in the run");
+        })
+    });
+    assert!(failed.is_err());
+    for (f, old) in files.iter().zip(&before) {
+        assert_eq!(&std::fs::read(out.join(f)).unwrap(), old, "{f} changed");
+    }
+    let names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        !names
+            .iter()
+            .any(|n| n == pixytrack::output::folder::STAGING_DIR),
+        "{names:?}"
+    );
+    // And the folder is free again: the next run replaces the earlier one.
+    let r = run(&longer, &opts, |_| {}).unwrap();
+    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    assert_eq!(log.lines().count(), 1 + r.summary.ticks);
+}
+
+/// A robot that cannot move (a chassis of 1e308 kg on rapier, wheels limited to nothing on
+/// the kinematic plant) ends `stalled`, not `ok`.
+#[test]
+fn a_robot_that_never_moves_is_stalled() {
+    let mut sc = kinematic_truth(2.0);
+    sc.robot.max_wheel_speed = 1e-9;
+    sc.validate().unwrap();
+    let r = run(&sc, &RunOptions::in_memory(), |_| {}).unwrap();
+    assert_eq!(r.summary.outcome, "stalled", "{:?}", r.summary.warnings);
+    assert!(
+        r.summary.warnings.iter().any(|w| w.contains("stalled")),
+        "{:?}",
+        r.summary.warnings
+    );
+    let mut heavy = Scenario::builtin(
+        "paper-fig5",
+        &[
+            "sensors.model=truth".into(),
+            "duration=2".into(),
+            "chassis.mass=1e308".into(),
+        ],
+    )
+    .unwrap();
+    assert_eq!(heavy.plant.model, PlantModel::Rapier);
+    let r = run(&heavy, &RunOptions::in_memory(), |_| {}).unwrap();
+    assert_ne!(r.summary.outcome, "ok", "{:?}", r.summary.warnings);
+    // The same run with a normal chassis tracks.
+    heavy.chassis.mass = 20.0;
+    let r = run(&heavy, &RunOptions::in_memory(), |_| {}).unwrap();
+    assert_eq!(r.summary.outcome, "ok", "{:?}", r.summary.warnings);
+}
+
+/// Stalled needs a run meant to track: a run too short for the reference motion to reach
+/// the threshold, or one with no reference motion, is not stalled.
+#[test]
+fn short_or_standing_runs_are_not_stalled() {
+    let mut sc = kinematic_truth(0.2);
+    sc.robot.max_wheel_speed = 1e-9;
+    let r = run(&sc, &RunOptions::in_memory(), |_| {}).unwrap();
+    assert_eq!(r.summary.outcome, "ok");
+    let mut sc = kinematic_truth(2.0);
+    sc.robot.max_wheel_speed = 1e-9;
+    sc.controller.w_ref = 0.0;
+    let r = run(&sc, &RunOptions::in_memory(), |_| {}).unwrap();
+    assert_eq!(r.summary.outcome, "ok");
+    assert_eq!(sc.sensors.model, SensorModel::Truth);
+}
