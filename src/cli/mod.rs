@@ -2,6 +2,7 @@
 
 use std::process::ExitCode;
 
+use anyhow::Context as _;
 use clap::{Parser, Subcommand};
 
 mod bench;
@@ -58,8 +59,63 @@ pub fn main() -> ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_line(&e));
             ExitCode::FAILURE
+        }
+    }
+}
+
+/// An error and its causes as one line: `context: error: cause`. A cause whose text the
+/// message already holds (many errors print their source) is not repeated, and line breaks
+/// inside a message become spaces.
+pub fn error_line(e: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        let text = text.split_whitespace().collect::<Vec<_>>().join(" ");
+        if text.is_empty() || line.contains(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line
+}
+
+/// Which signal asked a run to stop (0 = none yet), and the flag the run polls.
+pub struct StopSignals {
+    /// Set by SIGINT (Ctrl-C) or SIGTERM.
+    pub stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    /// The number of the signal that arrived last.
+    pub signal: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+}
+
+impl StopSignals {
+    /// Makes SIGINT and SIGTERM end a run cleanly (its outputs are written); a second one
+    /// ends the process at once.
+    pub fn install() -> anyhow::Result<Self> {
+        use signal_hook::consts::{SIGINT, SIGTERM};
+        use signal_hook::flag;
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let signal = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        for sig in [SIGINT, SIGTERM] {
+            // Registered first, so it sees the flag as the previous signal left it.
+            flag::register_conditional_default(sig, stop.clone())
+                .and_then(|_| flag::register(sig, stop.clone()))
+                .and_then(|_| flag::register_usize(sig, signal.clone(), sig as usize))
+                .context("installing the signal handlers")?;
+        }
+        Ok(Self { stop, signal })
+    }
+
+    /// The exit status for a run stopped by a signal: 128 + its number (130 for SIGINT,
+    /// 143 for SIGTERM), as a shell reports a process the signal killed.
+    pub fn exit_code(&self) -> ExitCode {
+        match self.signal.load(std::sync::atomic::Ordering::SeqCst) {
+            0 => ExitCode::from(130),
+            s => ExitCode::from((128 + s).min(255) as u8),
         }
     }
 }
@@ -81,9 +137,13 @@ pub fn load_scenario(
     sets: &[String],
 ) -> anyhow::Result<pixytrack::config::Scenario> {
     let sc = match arg {
-        None => pixytrack::config::Scenario::builtin("paper-fig5", sets),
-        Some(a) => pixytrack::config::Scenario::load_or_builtin(a, sets),
+        None => pixytrack::config::Scenario::builtin("paper-fig5", sets)?,
+        Some(a) => {
+            // A device or a huge file is refused before the loader reads it.
+            pixytrack::input::check_scenario_file(std::path::Path::new(a))?;
+            pixytrack::config::Scenario::load_or_builtin(a, sets)?
+        }
     };
     // The library's message already names the file, the key and what is allowed.
-    sc.map_err(|e| anyhow::anyhow!("{e}"))
+    Ok(sc)
 }

@@ -117,17 +117,15 @@ pub fn execute(a: &RunArgs) -> anyhow::Result<ExitCode> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(sc.display_name()));
-    // Ctrl-C ends the run cleanly: summary, plots and the video so far are written.
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        let _ = ctrlc::set_handler(move || stop.store(true, std::sync::atomic::Ordering::Relaxed));
-    }
+    // Ctrl-C (SIGINT) and SIGTERM end the run cleanly: summary, plots and the video so far
+    // are written; a second signal ends the process at once.
+    let signals = super::StopSignals::install()?;
     let opts = RunOptions {
         out_dir: Some(out.clone()),
         plots: !a.no_plots,
         video,
-        stop: Some(stop),
+        stop: Some(signals.stop.clone()),
+        keep_rows: false,
     };
     let mut progress = Progress::new(sc.duration, !a.quiet);
     let report = run(&sc, &opts, |row| progress.set(row.t))
@@ -164,8 +162,9 @@ pub fn execute(a: &RunArgs) -> anyhow::Result<ExitCode> {
         println!("outputs in {}", out.display());
     }
     if s.outcome == "interrupted" {
-        // The conventional status of a process stopped by SIGINT.
-        return Ok(ExitCode::from(130));
+        // The conventional status of a process stopped by the signal: 130 for SIGINT, 143
+        // for SIGTERM.
+        return Ok(signals.exit_code());
     }
     Ok(ExitCode::SUCCESS)
 }
