@@ -9,6 +9,7 @@ pub mod config;
 pub mod control;
 pub mod estimate;
 pub mod faults;
+pub mod input;
 pub mod output;
 pub mod plant;
 pub mod render;

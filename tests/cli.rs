@@ -311,3 +311,224 @@ fn no_arguments_runs_paper_fig5_with_every_output() {
     // The full pipeline ends as close to the circle as the paper's model does (3.1 cm).
     assert!(s["final_radius_error"].as_f64().unwrap() < 0.045, "{s}");
 }
+
+/// A fast run (kinematic plant, ideal sensing) into `out` with extra arguments.
+fn quick_run(out: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    bin()
+        .args([
+            "run",
+            "--quiet",
+            "--set",
+            "plant.model=kinematic",
+            "--set",
+            "sensors.model=truth",
+            "--set",
+            "duration=1",
+        ])
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn a_second_run_into_the_same_folder_fails_at_once_naming_the_other() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("busy");
+    // A long first run (ended when the test ends, also when it fails).
+    struct KillOnDrop(std::process::Child);
+    impl Drop for KillOnDrop {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+    let first = bin()
+        .args([
+            "run",
+            "--quiet",
+            "--no-video",
+            "--set",
+            "plant.model=kinematic",
+            "--set",
+            "sensors.model=geometric",
+            "--set",
+            "duration=100000",
+            "--out",
+        ])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let first = KillOnDrop(first);
+    let lock = out.join(pixytrack::output::folder::LOCK_FILE);
+    let t0 = std::time::Instant::now();
+    while !std::fs::read_to_string(&lock).is_ok_and(|s| s.contains("pid")) {
+        assert!(t0.elapsed().as_secs() < 60, "the first run did not start");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let t1 = std::time::Instant::now();
+    let second = quick_run(&out, &[]);
+    let took = t1.elapsed();
+    let first_pid = first.0.id();
+    drop(first);
+    assert!(!second.status.success());
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains(&out.display().to_string()), "{err}");
+    assert!(err.contains(&format!("pid {first_pid}")), "{err}");
+    assert!(err.contains("in use by another run"), "{err}");
+    assert!(took.as_secs() < 20, "took {took:?}");
+}
+
+#[test]
+fn a_rerun_replaces_every_output_of_the_earlier_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r");
+    let st = quick_run(
+        &out,
+        &[
+            "--set",
+            "sensors.model=geometric",
+            "--set",
+            "render.overview_resolution=[160,120]",
+            "--video-format",
+            "gif",
+        ],
+    );
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    assert!(out.join("video.gif").exists() && out.join("plots/errors.png").exists());
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    let st = quick_run(&out, &["--no-video", "--no-plots", "--set", "duration=0.5"]);
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let mut names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| !n.starts_with('.'))
+        .collect();
+    names.sort();
+    assert_eq!(names, ["log.csv", "notes.txt", "summary.json"]);
+    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    assert_eq!(log.lines().count(), 1 + 31);
+}
+
+#[test]
+fn os_errors_are_printed_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("a-file");
+    std::fs::write(&file, "").unwrap();
+    let outputs = [
+        bin()
+            .args(["extract", "/nonexistent.png"])
+            .output()
+            .unwrap(),
+        bin().args(["check", "/nonexistent.toml"]).output().unwrap(),
+        quick_run(&file.join("out"), &[]),
+    ];
+    for o in outputs {
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert_eq!(err.matches("(os error").count(), 1, "{err}");
+        assert!(err.starts_with("error: "), "{err}");
+    }
+}
+
+fn png(path: &std::path::Path, w: u32, h: u32) {
+    image::RgbaImage::from_pixel(w, h, image::Rgba([200, 200, 200, 255]))
+        .save(path)
+        .unwrap();
+}
+
+#[test]
+fn extract_takes_pixy2_frames_and_resamples_others_only_when_asked() {
+    let dir = tempfile::tempdir().unwrap();
+    let ok = dir.path().join("frame.png");
+    png(&ok, 316, 208);
+    let st = bin().arg("extract").arg(&ok).output().unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    for (w, h) in [(640, 480), (5000, 1), (79, 52)] {
+        let p = dir.path().join(format!("{w}x{h}.png"));
+        png(&p, w, h);
+        let st = bin().arg("extract").arg(&p).output().unwrap();
+        assert!(!st.status.success(), "{w} x {h} accepted");
+        let err = String::from_utf8_lossy(&st.stderr);
+        assert!(
+            err.contains(&format!("{w} x {h} px"))
+                && err.contains("316 x 208")
+                && err.contains("--resize"),
+            "{err}"
+        );
+        let st = bin()
+            .arg("extract")
+            .arg(&p)
+            .arg("--resize")
+            .output()
+            .unwrap();
+        assert!(
+            st.status.success(),
+            "{}",
+            String::from_utf8_lossy(&st.stderr)
+        );
+        let err = String::from_utf8_lossy(&st.stderr);
+        assert!(
+            err.contains("warning") && err.contains("resampled"),
+            "{err}"
+        );
+    }
+}
+
+/// Endless or huge inputs fail fast with one line, under a memory limit that an unbounded
+/// read would hit.
+#[cfg(unix)]
+#[test]
+fn endless_and_huge_input_files_are_refused_fast() {
+    let dir = tempfile::tempdir().unwrap();
+    let big = dir.path().join("big.toml");
+    let mut text = String::from("duration = 1.0\n");
+    while text.len() < 5 << 20 {
+        text.push_str("# a comment line to make the file large\n");
+    }
+    std::fs::write(&big, text).unwrap();
+    let big = big.display().to_string();
+    for args in [
+        vec!["extract", "/dev/zero"],
+        vec!["check", "/dev/zero"],
+        vec!["run", "/dev/zero"],
+        vec!["check", big.as_str()],
+    ] {
+        let t0 = std::time::Instant::now();
+        let o = std::process::Command::new("sh")
+            .arg("-c")
+            .arg("ulimit -v 4000000 && exec \"$0\" \"$@\"")
+            .arg(env!("CARGO_BIN_EXE_pixytrack"))
+            .args(&args)
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {}", o.status);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(err.contains(args[1]), "{err}");
+        assert!(err.contains("limit") || err.contains("device"), "{err}");
+        assert!(
+            t0.elapsed().as_secs() < 20,
+            "{args:?} took {:?}",
+            t0.elapsed()
+        );
+    }
+}

@@ -1,17 +1,22 @@
-//! `pixytrack extract IMAGE... [--json]`: the Pixy2-like extractor alone, on any images.
+//! `pixytrack extract IMAGE... [--json] [--resize]`: the Pixy2-like extractor alone, on
+//! Pixy2 frames (316 x 208 px), or on images of any size with `--resize`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use pixytrack::vision::{extract_sequence, format_features_text};
+use pixytrack::vision::{extract_images, format_features_text};
 
 /// Arguments of `extract`.
 #[derive(Debug, Args)]
 pub struct ExtractArgs {
-    /// Images (PNG, JPEG), treated as successive frames at the camera rate.
+    /// Images (PNG, JPEG, GIF) of 316 x 208 px, treated as successive frames at the camera
+    /// rate.
     #[arg(required = true)]
     pub images: Vec<PathBuf>,
+    /// Resample images of any other size to the Pixy2 frame (with a warning for each).
+    #[arg(long)]
+    pub resize: bool,
     /// Set a line-tracking parameter: --set sensors.pixy.KEY=VALUE (also sensors.rate).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
@@ -30,9 +35,21 @@ pub fn execute(a: &ExtractArgs) -> anyhow::Result<ExitCode> {
             );
         }
     }
-    let sc = pixytrack::config::Scenario::parse("", "--set", &a.set)
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let feats = extract_sequence(&a.images, &sc.sensors.pixy, sc.sensors.rate)?;
+    let sc = pixytrack::config::Scenario::parse("", "--set", &a.set)?;
+    let mut images = Vec::with_capacity(a.images.len());
+    for p in &a.images {
+        let f = pixytrack::input::read_frame(p, a.resize)?;
+        if f.resized {
+            let [w, h] = f.size;
+            let [pw, ph] = pixytrack::input::PIXY_FRAME;
+            eprintln!(
+                "warning: {}: resampled from {w} x {h} px to the Pixy2 frame ({pw} x {ph} px)",
+                p.display()
+            );
+        }
+        images.push(f.image);
+    }
+    let feats = extract_images(&images, &sc.sensors.pixy, sc.sensors.rate)?;
     for (path, f) in a.images.iter().zip(&feats) {
         if a.json {
             println!("{}", serde_json::to_string(f)?);

@@ -79,17 +79,33 @@ pub fn extract_sequence(
     if !(rate_hz.is_finite() && rate_hz > 0.0) {
         return Err(VisionError::InvalidRate(rate_hz));
     }
+    let images = paths
+        .iter()
+        .map(WorkingImage::load)
+        .collect::<Result<Vec<_>, _>>()?;
+    extract_images(&images, params, rate_hz)
+}
+
+/// Runs the extractor over working images taken as successive frames at `rate_hz` frames
+/// per second, as [`extract_sequence`] does for files.
+pub fn extract_images(
+    images: &[WorkingImage],
+    params: &PixyParams,
+    rate_hz: f64,
+) -> Result<Vec<Features>, VisionError> {
+    if !(rate_hz.is_finite() && rate_hz > 0.0) {
+        return Err(VisionError::InvalidRate(rate_hz));
+    }
     let mut ex = Extractor::new(params.clone());
-    let mut out = Vec::with_capacity(paths.len());
-    for (k, path) in paths.iter().enumerate() {
-        let img = WorkingImage::load(path)?;
+    let mut out = Vec::with_capacity(images.len());
+    for (k, img) in images.iter().enumerate() {
         let t = (k as f64 * 1000.0 / rate_hz).round();
         let t = if t >= f64::from(u32::MAX) {
             u32::MAX
         } else {
             t as u32
         };
-        out.push(ex.process(&img, t));
+        out.push(ex.process(img, t));
     }
     Ok(out)
 }
