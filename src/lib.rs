@@ -12,6 +12,7 @@ pub mod control;
 pub mod estimate;
 pub mod faults;
 pub mod geometry;
+pub mod input;
 pub mod output;
 pub mod pixy2;
 pub mod plant;

@@ -10,7 +10,7 @@ use pixytrack::sensing::GeometricSensing;
 use pixytrack::vision::{calib, Extractor, WorkingImage};
 
 fn opts() -> RunOptions {
-    RunOptions::in_memory()
+    RunOptions::with_rows()
 }
 
 fn run_with(name: &str, sets: &[&str]) -> RunReport {
@@ -248,7 +248,7 @@ fn full_pipeline_is_deterministic() {
             &sc,
             &RunOptions {
                 out_dir: Some(out.clone()),
-                ..RunOptions::in_memory()
+                ..RunOptions::with_rows()
             },
             |_| {},
         )
