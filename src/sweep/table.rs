@@ -307,7 +307,7 @@ mod tests {
             text,
             "run,controller.gains[0],floor.size,outcome,success,settle_time,rms_e1,rms_e2,\
              rms_e3,max_abs_e2,final_radius_error,time_line_lost,max_slip,time_slipping,error\n\
-             0,0.1,\"[4.0, 4.0]\",left_floor,0,1.25,0.5,0.25,1e-7,1e308,0.125,0,0,0,\n\
+             0,0.1,\"[4.0, 4.0]\",left_floor,0,1.25,0.5,0.25,0.0000001,1e308,0.125,0,0,0,\n\
              1,0.2,\"[2.0, 1.0]\",error,0,,NaN,NaN,NaN,NaN,NaN,NaN,NaN,NaN,\
              \"run 1: bad, \"\"really\"\"\nbad\"\n"
         );

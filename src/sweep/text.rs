@@ -1,22 +1,14 @@
 //! Numbers and TOML values as text: the swept values (which are also the `--set` text of each
 //! run) and the metric cells of `sweep.csv`.
 
-/// Magnitudes from which a number is written with an exponent (`1e21`).
-const EXP_AT_OR_ABOVE: f64 = 1e21;
-/// Magnitudes below which a (non-zero) number is written with an exponent (`9.5e-7`).
-const EXP_BELOW: f64 = 1e-6;
+use crate::output::CsvNum;
 
-/// A number as `sweep.csv` writes it: the shortest text that reads back as the same `f64`.
-/// Magnitudes in `[1e-6, 1e21)` (and zero) are plain decimals, as Rust prints them
-/// (`0.05`, `2`, `1234.5`); larger and smaller ones take an exponent (`1e308`, `-2.5e-9`)
-/// instead of hundreds of digits. Non-finite values are `NaN`, `inf`, `-inf`.
+/// A number as `sweep.csv` writes it: as `log.csv` does ([`CsvNum`]), the shortest text
+/// that reads back as the same `f64`, plain for ordinary magnitudes and with an exponent for
+/// huge and tiny ones (`1e308`) instead of hundreds of digits. Non-finite values are `NaN`,
+/// `inf`, `-inf`.
 pub fn number(x: f64) -> String {
-    let a = x.abs();
-    if x.is_finite() && a != 0.0 && !(EXP_BELOW..EXP_AT_OR_ABOVE).contains(&a) {
-        format!("{x:e}")
-    } else {
-        format!("{x}")
-    }
+    CsvNum(x).to_string()
 }
 
 /// A float as TOML text: [`number`], with `.0` added when it would read as an integer, and
@@ -86,10 +78,10 @@ mod tests {
             1e-6,
             2.5e-6,
             0.000123,
-            1e20,
+            1e15,
             123456789.125,
             0.29154282736752823,
-            9.99e20,
+            9.5e-7,
         ] {
             assert_eq!(number(x), format!("{x}"), "{x:e}");
         }
@@ -103,7 +95,8 @@ mod tests {
         assert_eq!(number(1e308), "1e308");
         assert_eq!(number(-1e308), "-1e308");
         assert_eq!(number(1e21), "1e21");
-        assert_eq!(number(9.5e-7), "9.5e-7");
+        assert_eq!(number(9.5e-31), "9.5e-31");
+        assert_eq!(number(1e16), "1e16");
         assert_eq!(number(5e-324), "5e-324");
         assert_eq!(number(f64::MAX), "1.7976931348623157e308");
         for x in [
