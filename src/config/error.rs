@@ -22,6 +22,9 @@ pub enum ConfigError {
         #[source]
         source: std::io::Error,
     },
+    /// The file is too large, a device, or not text.
+    #[error(transparent)]
+    Input(crate::input::InputError),
     /// The text is not valid TOML. The parser's own error is not kept as a source: it quotes
     /// the whole offending line, which may be any length; `msg` is its one-line summary.
     #[error("{file}: not a valid TOML file: {msg}")]

@@ -109,9 +109,18 @@ impl Scenario {
     /// relative to the file's folder, and must be a readable image.
     pub fn load(path: &Path, sets: &[String]) -> Result<Self, ConfigError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-            file: file.clone(),
-            source,
+        // Capped: a device (`/dev/zero`) or a huge file is refused, never read to the end.
+        let text = crate::input::read_to_string_capped(
+            path,
+            crate::input::MAX_SCENARIO_BYTES,
+            "a scenario file",
+        )
+        .map_err(|e| match e {
+            crate::input::InputError::Io { source, .. } => ConfigError::Io {
+                file: file.clone(),
+                source,
+            },
+            other => ConfigError::Input(other),
         })?;
         let stem = path
             .file_stem()
