@@ -9,7 +9,7 @@ use std::path::Path;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::log::OutputError;
+use super::OutputError;
 
 /// One run as the heatmaps see it: its values on the two axes and how it went.
 #[derive(Debug, Clone, PartialEq)]

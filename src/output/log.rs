@@ -12,7 +12,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use super::CsvNum;
+use super::{CsvNum, OutputError};
 use crate::estimate::Segment;
 
 /// One control tick. Index 0 of wheel pairs is the right wheel, 1 the left.
@@ -190,9 +190,6 @@ impl LogRow {
     }
 }
 
-/// Errors writing outputs (defined in [`crate::output`]; re-exported here for older paths).
-pub use super::OutputError;
-
 /// Streams rows to `log.csv` as they are made: rows go through a buffer that is flushed at
 /// least once a simulated second (and when it fills), so a run never holds its log in memory
 /// and a killed run leaves every second written before it.
@@ -244,6 +241,40 @@ impl CsvLog {
     /// Flushes and closes the file.
     pub fn finish(mut self) -> Result<(), OutputError> {
         self.out.flush().map_err(|e| OutputError::io(&self.path, e))
+    }
+}
+
+/// A row at time `t` (s) of a robot at rest at the origin, all three sensors valid, for the
+/// unit tests of the output stages.
+#[cfg(test)]
+pub(crate) fn test_row(t: f64) -> LogRow {
+    LogRow {
+        t,
+        x: 0.0,
+        y: 0.0,
+        theta: 0.0,
+        x_cam: 0.0,
+        y_cam: 0.0,
+        e: [0.0; 3],
+        e_true: [0.0; 3],
+        s: [0.0; 3],
+        v: 0.0,
+        w: 0.0,
+        w_cmd: [0.0; 2],
+        clamped: false,
+        w_meas: [0.0; 2],
+        v_true: 0.0,
+        w_true: 0.0,
+        slip: [0.0; 2],
+        lat_slip: [0.0; 2],
+        mu: [0.8; 2],
+        encoder: [0; 2],
+        odo: [0.0; 3],
+        center_r: [0.0; 2],
+        radius_fit: None,
+        sensors_valid: 7,
+        estimate_mode: "truth",
+        segments: [None, None, None],
     }
 }
 
@@ -314,34 +345,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("log.csv");
         let mut log = CsvLog::create(&path).unwrap();
-        let row = |t: f64| LogRow {
-            t,
-            x: 0.0,
-            y: 0.0,
-            theta: 0.0,
-            x_cam: 0.0,
-            y_cam: 0.0,
-            e: [0.0; 3],
-            e_true: [0.0; 3],
-            s: [0.0; 3],
-            v: 0.0,
-            w: 0.0,
-            w_cmd: [0.0; 2],
-            clamped: false,
-            w_meas: [0.0; 2],
-            v_true: 0.0,
-            w_true: 0.0,
-            slip: [0.0; 2],
-            lat_slip: [0.0; 2],
-            mu: [0.8; 2],
-            encoder: [0; 2],
-            odo: [0.0; 3],
-            center_r: [0.0; 2],
-            radius_fit: None,
-            sensors_valid: 7,
-            estimate_mode: "truth",
-            segments: [None, None, None],
-        };
+        let row = test_row;
         let lines = || std::fs::read_to_string(&path).unwrap().lines().count();
         // A 2 Hz log: the row at t = 1 s flushes the three rows so far.
         for k in 0..3 {

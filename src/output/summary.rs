@@ -242,32 +242,9 @@ mod tests {
 
     fn row(t: f64, e: [f64; 3]) -> LogRow {
         LogRow {
-            t,
-            x: 0.0,
-            y: 0.0,
-            theta: 0.0,
-            x_cam: 0.0,
-            y_cam: 0.0,
             e,
             e_true: e,
-            s: [0.0; 3],
-            v: 0.0,
-            w: 0.0,
-            w_cmd: [0.0; 2],
-            clamped: false,
-            w_meas: [0.0; 2],
-            v_true: 0.0,
-            w_true: 0.0,
-            slip: [0.0; 2],
-            lat_slip: [0.0; 2],
-            mu: [0.8; 2],
-            encoder: [0; 2],
-            odo: [0.0; 3],
-            center_r: [0.0; 2],
-            radius_fit: None,
-            sensors_valid: 7,
-            estimate_mode: "truth",
-            segments: [None, None, None],
+            ..crate::output::log::test_row(t)
         }
     }
 

@@ -86,7 +86,7 @@ pub enum SweepError {
     },
     /// A plot could not be drawn.
     #[error(transparent)]
-    Output(#[from] crate::output::log::OutputError),
+    Output(#[from] crate::output::OutputError),
 }
 
 fn io_err(p: &Path, source: std::io::Error) -> SweepError {
