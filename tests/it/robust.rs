@@ -119,8 +119,9 @@ fn a_failed_rerun_keeps_the_previous_results() {
     assert_eq!(log.lines().count(), 1 + r.summary.ticks);
 }
 
-/// A robot that cannot move (a chassis of 1e308 kg on rapier, wheels limited to nothing on
-/// the kinematic plant) ends `stalled`, not `ok`.
+/// A robot that cannot move (wheels on a frictionless floor on rapier, wheels limited to
+/// nothing on the kinematic plant) ends `stalled`, not `ok`. (A chassis of 1e308 kg, the
+/// issue's example, is now refused by the rapier plant's own checks.)
 #[test]
 fn a_robot_that_never_moves_is_stalled() {
     let mut sc = kinematic_truth(2.0);
@@ -138,15 +139,16 @@ fn a_robot_that_never_moves_is_stalled() {
         &[
             "sensors.model=truth".into(),
             "duration=2".into(),
-            "chassis.mass=1e308".into(),
+            "floor.mu=0".into(),
         ],
     )
     .unwrap();
     assert_eq!(heavy.plant.model, PlantModel::Rapier);
+    heavy.validate().unwrap();
     let r = run(&heavy, &RunOptions::in_memory(), |_| {}).unwrap();
-    assert_ne!(r.summary.outcome, "ok", "{:?}", r.summary.warnings);
-    // The same run with a normal chassis tracks.
-    heavy.chassis.mass = 20.0;
+    assert_eq!(r.summary.outcome, "stalled", "{:?}", r.summary.warnings);
+    // The same run on the default floor tracks.
+    heavy.floor.mu = Scenario::default().floor.mu;
     let r = run(&heavy, &RunOptions::in_memory(), |_| {}).unwrap();
     assert_eq!(r.summary.outcome, "ok", "{:?}", r.summary.warnings);
 }
