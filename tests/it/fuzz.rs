@@ -274,13 +274,6 @@ fn snapshot() -> BTreeSet<String> {
     s
 }
 
-/// A known gap of the scenario loader, listed by the test rather than failed (so that it
-/// still checks that nothing panics): a TOML syntax error echoes the offending input line,
-/// control characters included, so a carriage return in the file breaks the message's line.
-fn known_config_gap(msg: &str) -> bool {
-    msg.contains("not a valid TOML file") && msg.contains('\r') && !msg.contains('\n')
-}
-
 fn is_one_line(msg: &str) -> bool {
     !msg.contains('\n') && !msg.contains('\r')
 }
@@ -289,7 +282,6 @@ fn is_one_line(msg: &str) -> bool {
 struct Tally {
     accepted: usize,
     refused: usize,
-    multi_line_gaps: Vec<String>,
     failures: Vec<String>,
 }
 
@@ -323,17 +315,15 @@ fn fuzz_scenarios_runs_and_images() {
             Ok(Err(msg)) => {
                 t.refused += 1;
                 if !is_one_line(&msg) {
-                    if known_config_gap(&msg) {
-                        t.multi_line_gaps.push(format!("case {case}: {msg:?}"));
-                    } else {
-                        t.failures.push(format!(
-                            "scenario case {case}: a multi-line refusal {msg:?}"
-                        ));
-                    }
+                    t.failures.push(format!(
+                        "scenario case {case}: a multi-line refusal {msg:?}"
+                    ));
                 }
                 if msg.len() > 2000 {
-                    t.multi_line_gaps
-                        .push(format!("case {case}: a {} byte message", msg.len()));
+                    t.failures.push(format!(
+                        "scenario case {case}: a {} byte message",
+                        msg.len()
+                    ));
                 }
             }
         }
@@ -461,20 +451,13 @@ fn fuzz_scenarios_runs_and_images() {
     let after = snapshot();
     eprintln!(
         "fuzz (seed {SEED:#x}): {SCENARIO_CASES} scenario files, {} accepted, {} refused \
-         ({} scenario-loader gaps listed); {runs} runs ({full} with the \
+         {runs} runs ({full} with the \
          full pipeline; {skipped_long} long-by-request skipped), outcomes {outcomes:?}; \
          {IMAGE_CASES} images, {frames_ok} extracted, {frames_refused} refused; {:.1} s",
         t.accepted,
         t.refused,
-        t.multi_line_gaps.len(),
         started.elapsed().as_secs_f64()
     );
-    for g in t.multi_line_gaps.iter().take(3) {
-        eprintln!(
-            "  scenario loader gap: {}",
-            g.chars().take(300).collect::<String>()
-        );
-    }
     assert!(t.failures.is_empty(), "{:#?}", t.failures);
     assert_eq!(
         before, after,
