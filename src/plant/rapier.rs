@@ -27,7 +27,7 @@
 //!   sprung casters each caster carries its preload at ride height and the wheels the rest.
 //!
 //! # Joints: impulse, not multibody
-//! Both are built (see [`WheelJoints`]) and compared by `tests/plant_rapier.rs` and
+//! Both are built (see [`WheelJoints`]) and compared by `tests/it/plant_rapier.rs` and
 //! `benches/plant.rs`. With the contact handling below (rolling radius pinned to r, one
 //! contact point per tyre), impulse joints track as well as or better than multibody joints
 //! and run three times faster. Measured at dt = 1 ms on mu = 0.8: ground speed at targets

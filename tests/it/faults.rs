@@ -12,7 +12,7 @@ use pixytrack::scene::Scene;
 fn scenario(faults: &str, sets: &[&str]) -> Scenario {
     let text = format!(
         "{}\n{faults}",
-        include_str!("../assets/scenarios/paper-fig5.toml")
+        include_str!("../../assets/scenarios/paper-fig5.toml")
     );
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     Scenario::parse(&text, "test.toml", &sets).unwrap()

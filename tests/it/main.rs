@@ -2,6 +2,9 @@
 //! per area. Run one area with `cargo test --release --test it AREA::`.
 
 mod render_common;
+mod skip;
+
+mod architecture;
 mod camera_pipeline;
 mod cli;
 mod config_check;

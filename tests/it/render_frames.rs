@@ -2,11 +2,10 @@
 //! processes), overlays, floor sources and updates, and clean errors on bad input or a missing
 //! adapter. Renderer-level checks take the scene's own cameras and renderer.
 
-mod render_common;
-
 use std::path::Path;
 use std::process::Command;
 
+use crate::render_common::*;
 use image::{Rgba, RgbaImage};
 use pixytrack::render::{
     AdapterPreference, FloorImage, FloorSpec, GpuContext, Overlay, OverlayBlend, OverlayShape,
@@ -14,7 +13,6 @@ use pixytrack::render::{
 };
 use pixytrack::run::{run, RunOptions};
 use pixytrack::scene::Scene;
-use render_common::*;
 
 /// Environment variable telling a child copy of this test binary what to do.
 const CHILD: &str = "PIXYTRACK_RENDER_TEST_CHILD";
@@ -22,10 +20,12 @@ const CHILD: &str = "PIXYTRACK_RENDER_TEST_CHILD";
 /// Runs the ignored test `name` of this binary in a child process with `env` set.
 fn run_child(name: &str, env: &[(&str, &str)]) -> std::process::Output {
     let exe = std::env::current_exe().unwrap();
+    // Test names in the one integration binary carry their module: `render_frames::name`.
+    let name = format!("render_frames::{name}");
     let mut cmd = Command::new(exe);
     cmd.args([
         "--exact",
-        name,
+        &name,
         "--ignored",
         "--nocapture",
         "--test-threads=1",
@@ -526,7 +526,10 @@ fn the_adapter_choice_travels_as_a_value() {
     if GpuContext::new(AdapterPreference::Lavapipe).is_err()
         || GpuContext::new(AdapterPreference::Gl).is_err()
     {
-        eprintln!("skipped: lavapipe and GL are not both available");
+        crate::skip::cannot_run(
+            "the_adapter_choice_travels_as_a_value",
+            "Mesa's lavapipe (Vulkan) and llvmpipe (GL) are not both available",
+        );
         return;
     }
     // Through the library: the run's options reach the scene of its camera sensing.

@@ -6,11 +6,9 @@
 //! across image x, l = 2 h tan 20 deg along image y, image x to the right = -y_R, image y down
 //! = -x_R.
 
-mod render_common;
-
+use crate::render_common::*;
 use pixytrack::geometry::Pose;
 use pixytrack::render::PixyCamera;
-use render_common::*;
 
 const W: f64 = 316.0;
 const H: f64 = 208.0;

@@ -4,16 +4,14 @@
 //! (4/255 per channel on at most 0.2 % of the pixels). Regenerate with `UPDATE_GOLDEN=1 cargo
 //! test --release --test render_golden`; a missing golden fails.
 
-mod render_common;
-
 use std::path::{Path, PathBuf};
 
+use crate::render_common::*;
 use image::RgbaImage;
 use pixytrack::geometry::Pose;
 use pixytrack::render::golden::{self, GoldenMode, Status, Tolerance};
 use pixytrack::render::{AdapterPreference, GpuContext, Overlay};
 use pixytrack::scene::Scene;
-use render_common::*;
 
 fn golden_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -113,7 +111,10 @@ fn software_vulkan_and_gl_agree_within_tolerance() {
     if GpuContext::new(AdapterPreference::Lavapipe).is_err()
         || GpuContext::new(AdapterPreference::Gl).is_err()
     {
-        eprintln!("skipped: lavapipe and GL are not both available");
+        crate::skip::cannot_run(
+            "software_vulkan_and_gl_agree_within_tolerance",
+            "Mesa's lavapipe (Vulkan) and llvmpipe (GL) are not both available",
+        );
         return;
     }
     let open = |sets: &[&str], pref| Scene::new(&golden_scenario_with(sets), pref).unwrap();

@@ -199,5 +199,7 @@ fn gif_errors_and_drop() {
             }
         }
         assert!(failed || v.finish().is_err());
+    } else {
+        crate::skip::cannot_run("gif full-disk case", "no /dev/full");
     }
 }

@@ -484,6 +484,7 @@ fn bad_input_gives_clean_errors() {
 fn a_full_disk_is_an_error_not_a_panic() {
     let full = Path::new("/dev/full");
     if !full.exists() {
+        crate::skip::cannot_run("a_full_disk_is_an_error_not_a_panic", "no /dev/full");
         return;
     }
     let fs = frames(2, 64, 48);

@@ -102,7 +102,10 @@ pub fn test_preference() -> AdapterPreference {
                 if pixytrack::render::GpuContext::new(AdapterPreference::Lavapipe).is_ok() {
                     AdapterPreference::Lavapipe
                 } else {
-                    eprintln!("lavapipe not found; render tests use adapter auto");
+                    crate::skip::cannot_run(
+                        "golden frames on lavapipe",
+                        "lavapipe not found; render tests use adapter auto",
+                    );
                     AdapterPreference::Auto
                 }
             }
