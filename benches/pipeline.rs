@@ -45,7 +45,9 @@ fn kinematic_loop(c: &mut Criterion) {
 
 fn one_hour(c: &mut Criterion) {
     let mut g = c.benchmark_group("one_hour");
+    // About 2 s a run here: ten of them.
     g.sample_size(10);
+    g.measurement_time(std::time::Duration::from_secs(30));
     g.throughput(Throughput::Elements(3600));
     let sc = kinematic("truth", 3600.0);
     // With every output but the video, into a temporary folder: the log streams to disk.
