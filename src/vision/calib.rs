@@ -22,10 +22,10 @@ use serde::Serialize;
 
 use super::features::Vector;
 
-/// Cells across the footprint width: 636 working columns / 8.
-pub const CELLS_ACROSS: f64 = 79.5;
-/// Cells along the footprint length: 104 working rows / 2.
-pub const CELLS_ALONG: f64 = 52.0;
+/// Cells across the footprint width: 636 working columns / 8 = 79.5.
+pub const CELLS_ACROSS: f64 = crate::pixy2::WORK_WIDTH as f64 / 8.0;
+/// Cells along the footprint length: 104 working rows / 2 = 52.
+pub const CELLS_ALONG: f64 = crate::pixy2::WORK_HEIGHT as f64 / 2.0;
 
 /// Grid coordinates (cells, may be fractional) to metres in the sensor frame.
 /// `footprint` = [w, l], metres.
