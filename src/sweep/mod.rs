@@ -46,6 +46,9 @@ pub enum SweepError {
         #[source]
         source: std::io::Error,
     },
+    /// The sweep file is too large, a device, or not text.
+    #[error(transparent)]
+    Input(crate::input::InputError),
     /// The sweep file is not valid.
     #[error("{file}: {msg}")]
     Invalid {
@@ -227,7 +230,16 @@ impl Sweep {
     /// Reads and validates a sweep file. Its runs' scenarios are built as each run starts: a
     /// run that cannot be made is an `error` row, not a refused sweep.
     pub fn load(path: &Path) -> Result<Self, SweepError> {
-        let text = std::fs::read_to_string(path).map_err(|e| io_err(path, e))?;
+        // Capped as scenario files are: a device or a huge file is refused, never read whole.
+        let text = crate::input::read_to_string_capped(
+            path,
+            crate::input::MAX_SCENARIO_BYTES,
+            "a sweep file",
+        )
+        .map_err(|e| match e {
+            crate::input::InputError::Io { source, .. } => io_err(path, source),
+            other => SweepError::Input(other),
+        })?;
         Self::parse(&text, path)
     }
 
@@ -530,6 +542,18 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("unknown field `runz`"), "{e}");
+    }
+
+    #[test]
+    fn a_sweep_file_over_the_size_cap_is_refused_unread() {
+        let dir = tempfile::tempdir().unwrap();
+        let big = dir.path().join("big.toml");
+        let line = "# padding\n".repeat(1000);
+        let text = line.repeat((crate::input::MAX_SCENARIO_BYTES as usize) / line.len() + 1);
+        std::fs::write(&big, text).unwrap();
+        let e = Sweep::load(&big).unwrap_err();
+        assert!(matches!(e, SweepError::Input(_)), "{e:?}");
+        assert!(e.to_string().contains("the limit for a sweep file"), "{e}");
     }
 
     #[test]
