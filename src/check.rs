@@ -11,21 +11,13 @@
 //! and `output`; none of them uses `check`.
 
 use crate::config::{num, ConfigError, InvalidKey, Scenario, SensorModel, Validator};
-use crate::output::video::{VideoFormat, MAX_MP4_LONG_SIDE, MAX_MP4_SHORT_SIDE, MIN_MP4_SIDE};
+use crate::output::video::{
+    VideoFormat, MAX_GIF_SIDE, MAX_MP4_LONG_SIDE, MAX_MP4_SHORT_SIDE, MIN_MP4_SIDE,
+};
 use crate::plant;
-use crate::render::MAX_TEXELS;
+use crate::render::{max_texture_side, MAX_TEXELS};
 use crate::run::INSET_STRIP_PX;
 use crate::scene::FLOOR_TEXEL_M;
-
-/// Largest texture side every adapter allows, pixels: wgpu's default limit, which Vulkan,
-/// Metal and DX12 adapters meet (an adapter may allow more; a scenario that must run anywhere
-/// cannot count on it).
-pub fn max_texture_side() -> u32 {
-    wgpu::Limits::default().max_texture_dimension_2d
-}
-
-/// Largest GIF frame side, pixels (the format stores sides as 16-bit numbers).
-pub const MAX_GIF_SIDE: u32 = 65535;
 
 /// The stage checks of a scenario loaded from `file` (as messages name it): the plant it
 /// selects, and for camera sensing the rendered floor and views.
@@ -91,7 +83,7 @@ pub fn scene(sc: &Scenario) -> Result<(), InvalidKey> {
 pub fn video_frame(sc: &Scenario, format: VideoFormat) -> Result<(), InvalidKey> {
     let [w, h] = sc.render.overview_resolution;
     let (fw, fh) = (w, h.saturating_add(INSET_STRIP_PX));
-    if frame_fits(format, fw, fh) {
+    if format.fits(fw, fh) {
         return Ok(());
     }
     let allowed = match format {
@@ -119,24 +111,6 @@ pub fn video_frame(sc: &Scenario, format: VideoFormat) -> Result<(), InvalidKey>
     ))
 }
 
-/// Whether `format` can encode frames of `width` x `height` pixels (the video writer's rule:
-/// MP4 pads odd sides to even first).
-pub fn frame_fits(format: VideoFormat, width: u32, height: u32) -> bool {
-    match format {
-        VideoFormat::Mp4 => {
-            let (pw, ph) = (
-                width.saturating_add(width % 2),
-                height.saturating_add(height % 2),
-            );
-            let (long, short) = (pw.max(ph), pw.min(ph));
-            (MIN_MP4_SIDE..=MAX_MP4_SHORT_SIDE).contains(&short) && long <= MAX_MP4_LONG_SIDE
-        }
-        VideoFormat::Gif => {
-            (1..=MAX_GIF_SIDE).contains(&width) && (1..=MAX_GIF_SIDE).contains(&height)
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -158,7 +132,7 @@ mod tests {
                 for &h in &[15, 16, 2160, 2161, 3840, 3841] {
                     let path = dir.path().join(format!("v.{format}"));
                     let made = VideoWriter::create(&path, format, w, h, 30).is_ok();
-                    assert_eq!(frame_fits(format, w, h), made, "{format} {w} x {h}");
+                    assert_eq!(format.fits(w, h), made, "{format} {w} x {h}");
                 }
             }
         }

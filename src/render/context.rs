@@ -356,6 +356,13 @@ fn no_adapter(preference: AdapterPreference, seen: &[String]) -> RenderError {
     }
 }
 
+/// Largest texture side every adapter allows, pixels: wgpu's default limit, which Vulkan,
+/// Metal and DX12 adapters meet. The device is opened with its adapter's own (possibly larger)
+/// limits, but a scenario that must run anywhere cannot count on more than this.
+pub fn max_texture_side() -> u32 {
+    wgpu::Limits::default().max_texture_dimension_2d
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

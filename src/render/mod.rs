@@ -34,7 +34,8 @@ pub use camera::{
     Overlay, OverlayBlend, OverlayShape, OverviewCamera, OverviewPlacement, PixyCamera,
 };
 pub use context::{
-    AdapterInfo, AdapterPreference, GpuContext, ADAPTER_ENV, SOFTWARE_DRIVER_PACKAGES,
+    max_texture_side, AdapterInfo, AdapterPreference, GpuContext, ADAPTER_ENV,
+    SOFTWARE_DRIVER_PACKAGES,
 };
 pub use floor::{build_mips, mip_level_count, FloorImage, FloorSpec, TexelRect, MAX_TEXELS};
 pub use readback::{ReadbackError, ReadbackLayout};

@@ -71,6 +71,8 @@ pub const MAX_MP4_LONG_SIDE: u32 = 3840;
 pub const MAX_MP4_SHORT_SIDE: u32 = 2160;
 /// Smallest MP4 frame side after padding, in pixels (OpenH264 limit).
 pub const MIN_MP4_SIDE: u32 = 16;
+/// Largest GIF frame side, in pixels (the format stores sides as 16-bit numbers).
+pub const MAX_GIF_SIDE: u32 = 65535;
 /// NeuQuant speed used for GIF frames of more than 256 colours (1 best .. 30 fastest).
 pub const GIF_SPEED: i32 = 10;
 /// MP4 media ticks per frame (the timescale is `fps` times this).
@@ -86,6 +88,26 @@ pub enum VideoFormat {
 }
 
 impl VideoFormat {
+    /// Whether this format can encode frames of `width` x `height` pixels: MP4 pads odd sides
+    /// to even, then needs [`MIN_MP4_SIDE`]..=[`MAX_MP4_SHORT_SIDE`] on the short side and at
+    /// most [`MAX_MP4_LONG_SIDE`] on the long one; GIF takes 1..=[`MAX_GIF_SIDE`] each way.
+    /// The one rule for [`VideoWriter::create`] and for `check`.
+    pub fn fits(self, width: u32, height: u32) -> bool {
+        match self {
+            Self::Mp4 => {
+                let (pw, ph) = (
+                    width.saturating_add(width % 2),
+                    height.saturating_add(height % 2),
+                );
+                let (long, short) = (pw.max(ph), pw.min(ph));
+                (MIN_MP4_SIDE..=MAX_MP4_SHORT_SIDE).contains(&short) && long <= MAX_MP4_LONG_SIDE
+            }
+            Self::Gif => {
+                (1..=MAX_GIF_SIDE).contains(&width) && (1..=MAX_GIF_SIDE).contains(&height)
+            }
+        }
+    }
+
     /// The usual file extension, without the dot.
     pub fn extension(self) -> &'static str {
         match self {

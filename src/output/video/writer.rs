@@ -9,10 +9,7 @@ use image::RgbaImage;
 
 use super::gif::GifSink;
 use super::mp4::Mp4Sink;
-use super::{
-    VideoError, VideoFormat, VideoStats, MAX_FPS, MAX_GIF_FPS, MAX_MP4_LONG_SIDE,
-    MAX_MP4_SHORT_SIDE, MIN_MP4_SIDE,
-};
+use super::{VideoError, VideoFormat, VideoStats, MAX_FPS, MAX_GIF_FPS};
 
 /// Writes RGBA frames as an MP4 (H.264) or GIF video at a constant frame rate.
 ///
@@ -78,21 +75,13 @@ impl VideoWriter {
             format,
             allowed,
         };
-        match format {
-            VideoFormat::Mp4 => {
-                let (pw, ph) = (width + width % 2, height + height % 2);
-                let (long, short) = (pw.max(ph), pw.min(ph));
-                if short < MIN_MP4_SIDE || long > MAX_MP4_LONG_SIDE || short > MAX_MP4_SHORT_SIDE {
-                    return Err(size_err(
-                        "16..=3840 by 16..=2160 (either way round, after padding odd sides)",
-                    ));
+        if !format.fits(width, height) {
+            return Err(size_err(match format {
+                VideoFormat::Mp4 => {
+                    "16..=3840 by 16..=2160 (either way round, after padding odd sides)"
                 }
-            }
-            VideoFormat::Gif => {
-                if width == 0 || height == 0 || width > 65535 || height > 65535 {
-                    return Err(size_err("1..=65535 by 1..=65535"));
-                }
-            }
+                VideoFormat::Gif => "1..=65535 by 1..=65535",
+            }));
         }
         let file = File::create(&path).map_err(|source| VideoError::Create {
             path: path.clone(),
