@@ -113,15 +113,6 @@ pub struct RunReport {
     pub video_frames: u64,
 }
 
-/// Builds the summary of a finished simulation from all its rows.
-pub fn summarize(sim: &Simulation, rows: &[LogRow], wall_time: f64) -> Summary {
-    let mut acc = MetricsAcc::new(1.0 / sim.scenario().controller.rate);
-    for r in rows {
-        acc.push(r);
-    }
-    summarize_online(sim, &acc, wall_time)
-}
-
 /// Builds the summary of a finished simulation from its rows' online metrics.
 pub fn summarize_online(sim: &Simulation, acc: &MetricsAcc, wall_time: f64) -> Summary {
     let sc = sim.scenario();
@@ -182,11 +173,6 @@ pub fn summarize_online(sim: &Simulation, acc: &MetricsAcc, wall_time: f64) -> S
             f64::INFINITY
         },
     }
-}
-
-/// Writes `summary.json` into `dir`.
-pub fn write_summary(dir: &Path, s: &Summary) -> Result<(), OutputError> {
-    write_summary_to(&dir.join("summary.json"), s)
 }
 
 /// Writes a summary as pretty JSON to `path`.
