@@ -188,22 +188,10 @@ pub fn decode_frame(path: &Path, bytes: &[u8], resize: bool) -> Result<Frame, In
     limits.max_alloc = Some(MAX_IMAGE_DECODED_BYTES);
     r.limits(limits);
     let decoded = r.decode().map_err(decode_err)?;
-    let vision_err = |e: crate::vision::VisionError| InputError::Decode {
+    let image = WorkingImage::from_decoded(decoded).map_err(|e| InputError::Decode {
         path: path.to_path_buf(),
         msg: e.to_string(),
-    };
-    let image = match decoded {
-        image::DynamicImage::ImageLuma8(gray) => {
-            let (w, h) = gray.dimensions();
-            WorkingImage::from_gray(w, h, gray.as_raw()).map_err(vision_err)?
-        }
-        other => {
-            // Only the green channel is used, with the same weights as for RGB.
-            let rgba = other.to_rgba8();
-            let (w, h) = rgba.dimensions();
-            WorkingImage::from_rgba(w, h, rgba.as_raw()).map_err(vision_err)?
-        }
-    };
+    })?;
     Ok(Frame {
         image,
         size,

@@ -49,6 +49,12 @@ impl WorkingImage {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
+        Self::from_decoded(decoded)
+    }
+
+    /// The working image of a decoded picture of any size: its green channel (a grey
+    /// picture's only one), area-resampled.
+    pub fn from_decoded(decoded: image::DynamicImage) -> Result<Self, VisionError> {
         match decoded {
             image::DynamicImage::ImageLuma8(gray) => {
                 let (w, h) = gray.dimensions();
