@@ -38,6 +38,114 @@ pub struct SensorFrame {
     pub subexposures: [usize; 3],
 }
 
+/// One exposure of the three cameras as the line programs take it: the working images when
+/// they were computed straight from the sensor samples, and the full frame (made now, or on
+/// demand).
+#[derive(Debug)]
+pub struct WorkingFrame {
+    /// The three 636 x 104 working images (the greens the grabbers read), or `None` when only
+    /// the full frame was made (capture it from [`Self::full`]).
+    pub working: Option<[Vec<u8>; 3]>,
+    /// The full frame: raw Bayer frames and video views.
+    pub full: FullFrame,
+}
+
+/// A full frame, made already or on demand from the exposure's pass-1 pictures.
+#[derive(Debug)]
+pub enum FullFrame {
+    /// Made with the exposure.
+    Ready(SensorFrame),
+    /// Made on demand from the pass-1 pictures ([`DeferredFrame::frame`]).
+    Deferred(Box<DeferredFrame>),
+}
+
+impl FullFrame {
+    /// The full frame (making it if it is deferred).
+    pub fn into_frame(self) -> SensorFrame {
+        match self {
+            Self::Ready(f) => f,
+            Self::Deferred(d) => d.frame(),
+        }
+    }
+}
+
+/// One camera's exposure plan: the pass-1 view, the sub-exposures and what the sensor pass
+/// needs besides the picture.
+#[derive(Debug, Clone)]
+struct ExposurePlan {
+    view: sensor::PinholeView,
+    subs: Vec<SubExposure>,
+    ranges: Vec<std::ops::Range<usize>>,
+    end: CameraPose,
+    n: usize,
+    overlays: Vec<Overlay>,
+    seed: u64,
+    exposure_ms: f64,
+}
+
+/// A sensor-model exposure whose raw frames and video views are made only when asked for:
+/// everything the sensor pass needs (lookup, camera model, pass-1 pictures, plans). Only
+/// exposures without auto exposure or pixel-effect faults are deferred, so making the frame
+/// later changes nothing in the scene and gives the same bytes as making it at once.
+pub struct DeferredFrame {
+    geom: Arc<SensorGeometry>,
+    params: CameraParams,
+    pictures: [RgbaImage; 3],
+    plans: Vec<ExposurePlan>,
+    raw_size: [u32; 2],
+    exposure_ms: [f64; 3],
+}
+
+impl std::fmt::Debug for DeferredFrame {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DeferredFrame")
+            .field("raw_size", &self.raw_size)
+            .field("exposure_ms", &self.exposure_ms)
+            .finish_non_exhaustive()
+    }
+}
+
+impl DeferredFrame {
+    fn input(&self, i: usize) -> ExposeInput<'_> {
+        let plan = &self.plans[i];
+        ExposeInput {
+            params: &self.params,
+            exposure_ms: plan.exposure_ms,
+            subs: &plan.subs,
+            rows: &plan.ranges,
+            lamp_pose: plan.end,
+            overlays: &plan.overlays,
+            seed: plan.seed,
+        }
+    }
+
+    fn expose(&self, i: usize) -> Vec<u8> {
+        let view = &self.plans[i].view;
+        sensor::expose(&self.geom, view, &self.pictures[i], &self.input(i))
+    }
+
+    fn expose_working(&self, i: usize) -> Option<Vec<u8>> {
+        let view = &self.plans[i].view;
+        sensor::expose_working(&self.geom, view, &self.pictures[i], &self.input(i))
+    }
+
+    fn frame_of(&self, raws: [Vec<u8>; 3]) -> SensorFrame {
+        let size = self.geom.size;
+        SensorFrame {
+            video: std::array::from_fn(|i| sensor::debayer(&raws[i], size)),
+            raw: Some(raws),
+            raw_size: self.raw_size,
+            exposure_ms: self.exposure_ms,
+            subexposures: std::array::from_fn(|i| self.plans[i].n),
+        }
+    }
+
+    /// The full frame: the raw Bayer frames and their video views.
+    pub fn frame(&self) -> SensorFrame {
+        self.frame_of(std::array::from_fn(|i| self.expose(i)))
+    }
+}
+
 /// Largest side of a pass-1 pinhole view, px.
 const PASS1_MAX_SIDE: u32 = 2048;
 
@@ -97,9 +205,11 @@ pub struct Scene {
     /// The floor's barcodes (for `barcode_smudge`).
     barcodes: Vec<crate::config::FloorBarcode>,
     camera: CameraParams,
-    geometry: Option<SensorGeometry>,
+    geometry: Option<Arc<SensorGeometry>>,
     exposure_ms: [f64; 3],
     seed: u64,
+    /// Wall time of the CPU sensor pass since the last [`Scene::take_sensor_seconds`], s.
+    sensor_s: f64,
 }
 
 impl std::fmt::Debug for Scene {
@@ -142,12 +252,13 @@ impl Scene {
         let camera = sc.sensors.camera.effective();
         let rig = SensorRig::of(sc);
         let geometry = (!camera.is_pinhole())
-            .then(|| SensorGeometry::new(rig.resolution, rig.fov_deg, &camera));
+            .then(|| Arc::new(SensorGeometry::new(rig.resolution, rig.fov_deg, &camera)));
         let mut s = Self {
             camera,
             geometry,
             exposure_ms: [camera.exposure_ms; 3],
             seed: sc.seed,
+            sensor_s: 0.0,
             renderer,
             base_floor,
             floor_size,
@@ -324,6 +435,12 @@ impl Scene {
         Ok(self.render_frame(&|_| iso, t, frame)?.video)
     }
 
+    /// Wall time of the CPU sensor pass (raw samples from the pass-1 pictures) since the
+    /// last call, s (for the benchmark's stage table).
+    pub fn take_sensor_seconds(&mut self) -> f64 {
+        std::mem::take(&mut self.sensor_s)
+    }
+
     /// The effective camera model.
     pub fn camera(&self) -> &CameraParams {
         &self.camera
@@ -331,7 +448,7 @@ impl Scene {
 
     /// The per-model sensor lookup (`None` for the ideal pinhole).
     pub fn sensor_geometry(&self) -> Option<&SensorGeometry> {
-        self.geometry.as_ref()
+        self.geometry.as_deref()
     }
 
     /// The pose of camera `i` for a chassis pose: lens at (x_i, y_i, `sensors.height`) in {R},
@@ -362,12 +479,37 @@ impl Scene {
         t: f64,
         frame: u64,
     ) -> Result<SensorFrame, RenderError> {
+        Ok(self.render(chassis_at, t, frame, false)?.full.into_frame())
+    }
+
+    /// The exposure of [`Self::render_frame`] for the line programs: with a sensor model on
+    /// the stock 632 x 416 sensor, no auto exposure and no pixel-effect fault active, only the
+    /// samples each grabber reads are computed ([`sensor::expose_working`], byte-identical to
+    /// capturing the full raw frame), and the raw frames and video views are made only when
+    /// [`WorkingFrame::full`] asks for them. Otherwise the full frame is made at once and
+    /// `working` is `None`.
+    pub fn render_working(
+        &mut self,
+        chassis_at: &dyn Fn(f64) -> Isometry3<f64>,
+        t: f64,
+        frame: u64,
+    ) -> Result<WorkingFrame, RenderError> {
+        self.render(chassis_at, t, frame, true)
+    }
+
+    fn render(
+        &mut self,
+        chassis_at: &dyn Fn(f64) -> Isometry3<f64>,
+        t: f64,
+        frame: u64,
+        working_only: bool,
+    ) -> Result<WorkingFrame, RenderError> {
         self.update_floor(t)?;
         let now = chassis_at(t);
         let (pose, level) = flat_of(&now);
         let mut cams = self.cameras(&pose, t);
         let raw_size = [2 * self.rig.resolution[0], 2 * self.rig.resolution[1]];
-        let Some(geom) = self.geometry.as_ref() else {
+        let Some(geom) = self.geometry.clone() else {
             if !level {
                 for (i, c) in cams.iter_mut().enumerate() {
                     let cp = self.camera_pose(i, &now);
@@ -380,19 +522,22 @@ impl Scene {
                 let fx = self.faults.pixel_effects(i, t, frame);
                 apply_pixel_effects(img, &fx);
             }
-            return Ok(SensorFrame {
-                video,
-                raw: None,
-                raw_size,
-                exposure_ms: self.exposure_ms,
-                subexposures: [1; 3],
+            return Ok(WorkingFrame {
+                working: None,
+                full: FullFrame::Ready(SensorFrame {
+                    video,
+                    raw: None,
+                    raw_size,
+                    exposure_ms: self.exposure_ms,
+                    subexposures: [1; 3],
+                }),
             });
         };
         let p = self.camera;
         let readout = p.rolling_shutter_ms / 1000.0;
         let rows = geom.size[1];
         let mut plans = Vec::with_capacity(3);
-        for i in 0..3 {
+        for (i, cam) in cams.iter_mut().enumerate() {
             let exposure = if p.motion_blur {
                 self.exposure_ms[i] / 1000.0
             } else {
@@ -401,7 +546,7 @@ impl Scene {
             let end = self.camera_pose(i, &now);
             let n = if exposure > 0.0 {
                 let start = self.camera_pose(i, &chassis_at(t - exposure));
-                sensor::subexposures_for(sensor::motion_px(geom, &start, &end))
+                sensor::subexposures_for(sensor::motion_px(&geom, &start, &end))
             } else {
                 1
             };
@@ -423,11 +568,20 @@ impl Scene {
                 .chain(ranges.last())
                 .flat_map(|r| [subs[r.start].pose, subs[r.end - 1].pose])
                 .collect();
-            let view = sensor::pinhole_for(geom, &end, &probes, PASS1_MAX_SIDE);
-            plans.push((view, subs, ranges, end, n));
+            let view = sensor::pinhole_for(&geom, &end, &probes, PASS1_MAX_SIDE);
+            plans.push(ExposurePlan {
+                view,
+                subs,
+                ranges,
+                end,
+                n,
+                overlays: std::mem::take(&mut cam.overlays),
+                seed: sensor::noise_seed(self.seed, frame, i),
+                exposure_ms: self.exposure_ms[i],
+            });
         }
         let pass1: [PixyCamera; 3] = std::array::from_fn(|i| {
-            let (view, _, _, end, _) = &plans[i];
+            let ExposurePlan { view, end, .. } = &plans[i];
             let th = view.tan_half();
             PixyCamera {
                 lens: end.position.into(),
@@ -442,38 +596,44 @@ impl Scene {
             }
         });
         let pictures = self.renderer.render_pixy(&pass1)?;
-        let geom = self.geometry.as_ref().expect("checked above");
-        let mut raws: [Vec<u8>; 3] = Default::default();
-        let mut subexposures = [1; 3];
         let used = self.exposure_ms;
-        for i in 0..3 {
-            let (view, subs, ranges, end, n) = &plans[i];
-            let input = ExposeInput {
-                params: &p,
-                exposure_ms: self.exposure_ms[i],
-                subs,
-                rows: ranges,
-                lamp_pose: *end,
-                overlays: &cams[i].overlays,
-                seed: sensor::noise_seed(self.seed, frame, i),
-            };
-            let mut raw = sensor::expose(geom, view, &pictures[i], &input);
-            let fx = self.faults.pixel_effects(i, t, frame);
-            apply_pixel_effects_raw(&mut raw, geom.size, &fx);
+        let effects: [PixelEffects; 3] =
+            std::array::from_fn(|i| self.faults.pixel_effects(i, t, frame));
+        let deferred = DeferredFrame {
+            geom,
+            params: p,
+            pictures,
+            plans,
+            raw_size,
+            exposure_ms: used,
+        };
+        let fast = working_only && !p.auto_exposure && effects.iter().all(|f| f.is_identity());
+        let t0 = std::time::Instant::now();
+        if fast {
+            let working: Option<Vec<Vec<u8>>> =
+                (0..3).map(|i| deferred.expose_working(i)).collect();
+            self.sensor_s += t0.elapsed().as_secs_f64();
+            if let Some(w) = working.and_then(|w| <[Vec<u8>; 3]>::try_from(w).ok()) {
+                return Ok(WorkingFrame {
+                    working: Some(w),
+                    full: FullFrame::Deferred(Box::new(deferred)),
+                });
+            }
+        }
+        let mut raws: [Vec<u8>; 3] = Default::default();
+        for (i, raw) in raws.iter_mut().enumerate() {
+            *raw = deferred.expose(i);
+            apply_pixel_effects_raw(raw, deferred.geom.size, &effects[i]);
             if p.auto_exposure {
                 let mean = raw.iter().map(|&v| f64::from(v)).sum::<f64>() / raw.len() as f64;
                 self.exposure_ms[i] = sensor::auto_exposure_step(self.exposure_ms[i], mean);
             }
-            subexposures[i] = *n;
-            raws[i] = raw;
         }
-        let video = std::array::from_fn(|i| sensor::debayer(&raws[i], geom.size));
-        Ok(SensorFrame {
-            video,
-            raw: Some(raws),
-            raw_size,
-            exposure_ms: used,
-            subexposures,
+        let full = FullFrame::Ready(deferred.frame_of(raws));
+        self.sensor_s += t0.elapsed().as_secs_f64();
+        Ok(WorkingFrame {
+            working: None,
+            full,
         })
     }
 

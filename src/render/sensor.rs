@@ -312,6 +312,158 @@ pub struct ExposeInput<'a> {
     pub seed: u64,
 }
 
+/// One camera's exposure, prepared once per frame: the sub-exposure homographies and the
+/// folded light factors. [`Exposer::pixel`] is the one definition of a raw sample that both
+/// the full raw frame ([`expose`]) and the working image ([`expose_working`]) take, so they
+/// agree byte for byte.
+struct Exposer<'a> {
+    geom: &'a SensorGeometry,
+    input: &'a ExposeInput<'a>,
+    /// Homographies of the sub-exposures (row-major 3 x 3, f32: a sample position to 1e-4 px
+    /// is plenty).
+    homs: Vec<[f32; 9]>,
+    px: &'a [u8],
+    pw: usize,
+    ph: usize,
+    lim: [f32; 2],
+    /// Room light x exposure x gain.
+    ambient: f32,
+    /// Exposure x gain, for the lamp's light.
+    lamp_gain: f32,
+    shot2: f64,
+    read2: f64,
+    noisy: bool,
+}
+
+impl<'a> Exposer<'a> {
+    /// Prepares the exposure; the homographies are made only for the sensor rows `rows`
+    /// takes (the others are never sampled).
+    fn new(
+        geom: &'a SensorGeometry,
+        view: &PinholeView,
+        picture: &'a RgbaImage,
+        input: &'a ExposeInput<'a>,
+        rows: impl Fn(usize) -> bool,
+    ) -> Self {
+        let p = input.params;
+        let mut wanted = vec![false; input.subs.len()];
+        for (r, range) in input.rows.iter().enumerate() {
+            if rows(r) {
+                wanted[range.clone()].iter_mut().for_each(|w| *w = true);
+            }
+        }
+        let homs = input
+            .subs
+            .par_iter()
+            .zip(wanted.par_iter())
+            .map(|(s, &w)| {
+                if !w {
+                    return [0.0; 9];
+                }
+                let m = view.homography(&s.pose);
+                std::array::from_fn(|k| m[(k / 3, k % 3)] as f32)
+            })
+            .collect();
+        let scale = input.exposure_ms / REFERENCE_EXPOSURE_MS;
+        let (pw, ph) = picture.dimensions();
+        let (shot2, read2) = (p.noise[0] * p.noise[0], p.noise[1] * p.noise[1]);
+        // Light without the lamp and vignetting, and the gain, folded into one factor.
+        let base = (scale * p.gain) as f32;
+        Self {
+            geom,
+            input,
+            homs,
+            px: picture.as_raw(),
+            pw: pw as usize,
+            ph: ph as usize,
+            lim: [(pw - 1) as f32, (ph - 1) as f32],
+            ambient: p.ambient as f32 * base,
+            lamp_gain: base,
+            shot2,
+            read2,
+            noisy: shot2 > 0.0 || read2 > 0.0,
+        }
+    }
+
+    /// The sub-exposure homographies of sensor row `row`.
+    fn row_homs(&self, row: usize) -> &[[f32; 9]] {
+        &self.homs[self.input.rows[row].clone()]
+    }
+
+    /// Bilinear sample of channel `ch` of the pass-1 picture at (u, v) px (pixel centres at
+    /// i + 0.5; clamped to the edge).
+    #[inline(always)]
+    fn sample(&self, u: f32, v: f32, ch: usize) -> f32 {
+        let x = (u - 0.5).clamp(0.0, self.lim[0]);
+        let y = (v - 0.5).clamp(0.0, self.lim[1]);
+        let (x0, y0) = (x as usize, y as usize);
+        let (x1, y1) = ((x0 + 1).min(self.pw - 1), (y0 + 1).min(self.ph - 1));
+        let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+        // One bounds check for the four texels: (x0, y0) .. (x1, y1).
+        let i00 = (y0 * self.pw + x0) * 4 + ch;
+        let (dx, dy) = ((x1 - x0) * 4, (y1 - y0) * self.pw * 4);
+        let quad = &self.px[i00..=i00 + dx + dy];
+        let (a, b) = (f32::from(quad[0]), f32::from(quad[dx]));
+        let (c, d) = (f32::from(quad[dy]), f32::from(quad[dx + dy]));
+        let top = a + (b - a) * fx;
+        let bot = c + (d - c) * fx;
+        top + (bot - top) * fy
+    }
+
+    /// The raw sample of sensor pixel (`col`, `row`), with `hs` = [`Self::row_homs`] of the row.
+    #[inline(always)]
+    fn pixel(&self, col: usize, row: usize, hs: &[[f32; 9]]) -> u8 {
+        let geom = self.geom;
+        let input = self.input;
+        let p = input.params;
+        let w = geom.size[0];
+        let i = row * w + col;
+        let ch = bayer_channel(col, row);
+        let [rx, ry] = geom.rays32[i];
+        let mut acc = 0.0f32;
+        for m in hs {
+            let qz = m[6] * rx + m[7] * ry + m[8];
+            let qx = m[0] * rx + m[1] * ry + m[2];
+            let qy = m[3] * rx + m[4] * ry + m[5];
+            acc += self.sample(qx / qz, qy / qz, ch);
+        }
+        let albedo = acc * (1.0 / hs.len().max(1) as f32);
+        let mut light = self.ambient;
+        if p.lamp {
+            if let Some(fp) = input.lamp_pose.floor_point(geom.rays[i]) {
+                light += lamp_irradiance(&input.lamp_pose, fp) as f32 * self.lamp_gain;
+            }
+        }
+        let mut v = f64::from(albedo * light * geom.vignette[i]);
+        if !input.overlays.is_empty() {
+            let video = [(col as f64 + 0.5) / 2.0, (row as f64 + 0.5) / 2.0];
+            for ov in input.overlays {
+                v = blend_overlay(ov, video, ch, v);
+            }
+        }
+        if self.noisy {
+            let var = self.shot2 * (v / p.gain).max(0.0) + self.read2;
+            v += p.gain * var.sqrt() * gaussian(input.seed, i as u64);
+        }
+        round_u8(v)
+    }
+}
+
+/// `v.round().clamp(0.0, 255.0) as u8` (halves away from zero, NaN to 0) without the
+/// library call `round` is on the baseline x86-64 target.
+#[inline(always)]
+fn round_u8(v: f64) -> u8 {
+    if !(v >= 0.0) {
+        return 0;
+    }
+    if v >= 254.5 {
+        return 255;
+    }
+    // 0 <= v < 254.5: the truncation is the floor, and v - floor(v) is exact.
+    let i = v as u32;
+    (i + u32::from(v - f64::from(i) >= 0.5)) as u8
+}
+
 /// The raw Bayer frame (one byte per sensor pixel, row-major, `geom.size`) of one camera.
 pub fn expose(
     geom: &SensorGeometry,
@@ -320,80 +472,57 @@ pub fn expose(
     input: &ExposeInput<'_>,
 ) -> Vec<u8> {
     let [w, h] = geom.size;
-    let p = input.params;
-    // The inner loop runs in f32 (a sample position to 1e-4 px is plenty).
-    let homs: Vec<[f32; 9]> = input
-        .subs
-        .iter()
-        .map(|s| {
-            let m = view.homography(&s.pose);
-            std::array::from_fn(|k| m[(k / 3, k % 3)] as f32)
-        })
-        .collect();
-    let scale = input.exposure_ms / REFERENCE_EXPOSURE_MS;
-    let (pw, ph) = picture.dimensions();
-    let (pwu, phu) = (pw as usize, ph as usize);
-    let px = picture.as_raw();
-    let (xmax, ymax) = ((pw - 1) as f32, (ph - 1) as f32);
-    let sample = |u: f32, v: f32, ch: usize| -> f32 {
-        // Pixel centres at i + 0.5; clamp to the edge.
-        let x = (u - 0.5).clamp(0.0, xmax);
-        let y = (v - 0.5).clamp(0.0, ymax);
-        let (x0, y0) = (x as usize, y as usize);
-        let (x1, y1) = ((x0 + 1).min(pwu - 1), (y0 + 1).min(phu - 1));
-        let (fx, fy) = (x - x0 as f32, y - y0 as f32);
-        let at = |xx: usize, yy: usize| f32::from(px[(yy * pwu + xx) * 4 + ch]);
-        let (a, b) = (at(x0, y0), at(x1, y0));
-        let (c, d) = (at(x0, y1), at(x1, y1));
-        let top = a + (b - a) * fx;
-        let bot = c + (d - c) * fx;
-        top + (bot - top) * fy
-    };
-    let (shot2, read2) = (p.noise[0] * p.noise[0], p.noise[1] * p.noise[1]);
-    let noisy = shot2 > 0.0 || read2 > 0.0;
+    let ex = Exposer::new(geom, view, picture, input, |_| true);
     let mut out = vec![0u8; w * h];
-    // Light without the lamp and vignetting, and the gain, folded into one factor.
-    let base = (scale * p.gain) as f32;
-    let lamp_gain = (scale * p.gain) as f32;
     out.par_chunks_mut(w).enumerate().for_each(|(row, line)| {
-        let range = input.rows[row].clone();
-        let inv_n = 1.0 / range.len().max(1) as f32;
-        let hs = &homs[range];
-        let rays = &geom.rays32[row * w..(row + 1) * w];
-        let vig = &geom.vignette[row * w..(row + 1) * w];
+        let hs = ex.row_homs(row);
         for (col, o) in line.iter_mut().enumerate() {
-            let ch = bayer_channel(col, row);
-            let [rx, ry] = rays[col];
-            let mut acc = 0.0f32;
-            for m in hs {
-                let qz = m[6] * rx + m[7] * ry + m[8];
-                let qx = m[0] * rx + m[1] * ry + m[2];
-                let qy = m[3] * rx + m[4] * ry + m[5];
-                acc += sample(qx / qz, qy / qz, ch);
-            }
-            let albedo = acc * inv_n;
-            let mut light = p.ambient as f32 * base;
-            if p.lamp {
-                let r = geom.rays[row * w + col];
-                if let Some(fp) = input.lamp_pose.floor_point(r) {
-                    light += lamp_irradiance(&input.lamp_pose, fp) as f32 * lamp_gain;
-                }
-            }
-            let mut v = f64::from(albedo * light * vig[col]);
-            if !input.overlays.is_empty() {
-                let video = [(col as f64 + 0.5) / 2.0, (row as f64 + 0.5) / 2.0];
-                for ov in input.overlays {
-                    v = blend_overlay(ov, video, ch, v);
-                }
-            }
-            if noisy {
-                let var = shot2 * (v / p.gain).max(0.0) + read2;
-                v += p.gain * var.sqrt() * gaussian(input.seed, (row * w + col) as u64);
-            }
-            *o = v.round().clamp(0.0, 255.0) as u8;
+            *o = ex.pixel(col, row, hs);
         }
     });
     out
+}
+
+/// Columns of the line program's working image (see `vision::capture`).
+pub const WORKING_WIDTH: usize = 636;
+/// Rows of the line program's working image.
+pub const WORKING_HEIGHT: usize = 104;
+
+/// Only the raw samples the line program's grabber reads, already in its working image
+/// (636 x 104, row-major): stored row r, column c takes the green of sensor row 4r at odd c
+/// and of sensor row 4r + 1 at even c; columns 632..636 repeat the last green of the same
+/// parity (column 631 for odd c, 630 for even c), as `vision::capture` does. A quarter of
+/// the sensor's samples; each byte equals the raw frame's ([`expose`]) at that pixel, so the
+/// result is byte-identical to capturing the full frame. `None` when the sensor is not the
+/// stock 632 x 416.
+pub fn expose_working(
+    geom: &SensorGeometry,
+    view: &PinholeView,
+    picture: &RgbaImage,
+    input: &ExposeInput<'_>,
+) -> Option<Vec<u8>> {
+    let [w, h] = geom.size;
+    if w != 632 || h != 4 * WORKING_HEIGHT {
+        return None;
+    }
+    let ex = Exposer::new(geom, view, picture, input, |r| r % 4 < 2);
+    let mut out = vec![0u8; WORKING_WIDTH * WORKING_HEIGHT];
+    out.par_chunks_mut(WORKING_WIDTH)
+        .enumerate()
+        .for_each(|(r, line)| {
+            // Sensor row 4r: greens at odd columns; row 4r + 1: greens at even columns.
+            let (top, bottom) = (4 * r, 4 * r + 1);
+            let (ht, hb) = (ex.row_homs(top), ex.row_homs(bottom));
+            for c in (0..w).step_by(2) {
+                line[c] = ex.pixel(c, bottom, hb);
+                line[c + 1] = ex.pixel(c + 1, top, ht);
+            }
+            let (even, odd) = (line[w - 2], line[w - 1]);
+            for c in w..WORKING_WIDTH {
+                line[c] = if c % 2 == 1 { odd } else { even };
+            }
+        });
+    Some(out)
 }
 
 /// The overlay shader's blend at video pixel `px` for colour channel `ch`.
@@ -618,6 +747,34 @@ mod tests {
         }
         // Barrel distortion widens the field.
         assert!(g.extent[0] > 30f64.to_radians().tan());
+    }
+
+    #[test]
+    fn rounding_matches_the_library() {
+        let mut xs = vec![
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            -0.5,
+            -0.4,
+            -0.0,
+            0.0,
+            0.49999999999999994,
+            0.5,
+            1.5,
+            2.5,
+            254.49999999999997,
+            254.5,
+            254.9,
+            255.0,
+            255.5,
+            1e300,
+        ];
+        xs.extend((0..200_000).map(|k| k as f64 * 0.001371 - 20.0));
+        xs.extend((0..=510).map(|k| k as f64 * 0.5));
+        for x in xs {
+            assert_eq!(round_u8(x), x.round().clamp(0.0, 255.0) as u8, "{x}");
+        }
     }
 
     #[test]

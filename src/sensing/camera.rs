@@ -24,7 +24,7 @@ use crate::faults::FaultSet;
 use crate::geometry::SensorRig;
 use crate::plant::PlantState;
 use crate::render::AdapterPreference;
-use crate::scene::{Scene, SensorFrame, SharedScene};
+use crate::scene::{DeferredFrame, FullFrame, Scene, SensorFrame, SharedScene};
 use crate::vision::host::PixyLine;
 use crate::vision::{calib, Features, WorkingImage};
 
@@ -52,10 +52,46 @@ pub struct CameraSensing {
     estimator: Estimator,
     faults: FaultSet,
     frame: u64,
-    last: Option<CameraFrame>,
-    times: [f64; 3],
+    last: Option<LastFrame>,
+    times: [f64; 4],
     camera: CameraParams,
     calibration: Calibration,
+}
+
+/// The last frame: made with the exposure, or made on the first [`Sensing::camera_frame`]
+/// call from the exposure's pass-1 pictures (runs that keep no frames never make it).
+enum LastFrame {
+    Ready(CameraFrame),
+    Deferred {
+        t: f64,
+        features: [Features; 3],
+        frame: Box<DeferredFrame>,
+        made: std::cell::OnceCell<CameraFrame>,
+    },
+}
+
+impl LastFrame {
+    fn get(&self) -> &CameraFrame {
+        match self {
+            Self::Ready(f) => f,
+            Self::Deferred {
+                t,
+                features,
+                frame,
+                made,
+            } => made.get_or_init(|| camera_frame_of(*t, frame.frame(), features.clone())),
+        }
+    }
+}
+
+fn camera_frame_of(t: f64, frame: SensorFrame, features: [Features; 3]) -> CameraFrame {
+    CameraFrame {
+        t,
+        images: frame.video,
+        raw: frame.raw,
+        raw_size: frame.raw_size,
+        features,
+    }
 }
 
 impl CameraSensing {
@@ -70,7 +106,7 @@ impl CameraSensing {
             faults: FaultSet::new(sc),
             frame: 0,
             last: None,
-            times: [0.0; 3],
+            times: [0.0; 4],
             camera: sc.sensors.camera.effective(),
             calibration: sc.estimator.calibration,
         }
@@ -147,17 +183,18 @@ impl Sensing for CameraSensing {
         chassis_at: &dyn Fn(f64) -> Isometry3<f64>,
     ) -> Result<Reading, SensingError> {
         let t0 = Instant::now();
-        let frame = {
+        let (frame, sensor_s) = {
             let mut scene = self.scene.lock().map_err(|_| SensingError::Poisoned)?;
-            match self.camera.mount {
-                Mount::Chassis => scene.render_frame(chassis_at, t, self.frame)?,
+            let frame = match self.camera.mount {
+                Mount::Chassis => scene.render_working(chassis_at, t, self.frame)?,
                 Mount::Nominal => {
                     let level = |s: f64| {
                         crate::scene::flat_chassis(&crate::scene::flat_pose(&chassis_at(s)))
                     };
-                    scene.render_frame(&level, t, self.frame)?
+                    scene.render_working(&level, t, self.frame)?
                 }
-            }
+            };
+            (frame, scene.take_sensor_seconds())
         };
         let t1 = Instant::now();
         let ms = (t * 1000.0).round().clamp(0.0, f64::from(u32::MAX)) as u32;
@@ -169,11 +206,21 @@ impl Sensing for CameraSensing {
             main_intersection: None,
             barcodes: Vec::new(),
         });
+        let crate::scene::WorkingFrame { working, full } = frame;
+        let mut working = working.map(|w| w.map(Some));
         for (i, (f, ex)) in features.iter_mut().zip(&mut self.extractors).enumerate() {
             if self.faults.dead(i, t) {
                 continue;
             }
-            let wi = capture(&frame, i)?;
+            let wi = match (&mut working, &full) {
+                (Some(w), _) => match w[i].take() {
+                    Some(px) => WorkingImage::from_working_pixels(px)?,
+                    None => continue,
+                },
+                (None, FullFrame::Ready(frame)) => capture(frame, i)?,
+                // A deferred frame always comes with its working images.
+                (None, FullFrame::Deferred(_)) => continue,
+            };
             *f = ex.frame(&wi, ms).clone();
         }
         let t2 = Instant::now();
@@ -186,7 +233,9 @@ impl Sensing for CameraSensing {
         });
         let estimate = self.estimator.estimate(&segs, &state.odometry);
         let t3 = Instant::now();
-        self.times[0] += (t1 - t0).as_secs_f64();
+        let render = (t1 - t0).as_secs_f64();
+        self.times[0] += render - sensor_s.min(render);
+        self.times[3] += sensor_s.min(render);
         self.times[1] += (t2 - t1).as_secs_f64();
         self.times[2] += (t3 - t2).as_secs_f64();
         self.frame += 1;
@@ -196,12 +245,14 @@ impl Sensing for CameraSensing {
             segments: segs,
             features: Some(features.clone()),
         };
-        self.last = Some(CameraFrame {
-            t,
-            images: frame.video,
-            raw: frame.raw,
-            raw_size: frame.raw_size,
-            features,
+        self.last = Some(match full {
+            FullFrame::Ready(frame) => LastFrame::Ready(camera_frame_of(t, frame, features)),
+            FullFrame::Deferred(frame) => LastFrame::Deferred {
+                t,
+                features,
+                frame,
+                made: std::cell::OnceCell::new(),
+            },
         });
         Ok(reading)
     }
@@ -242,13 +293,14 @@ impl Sensing for CameraSensing {
     fn stage_times(&self) -> Vec<(&'static str, f64)> {
         vec![
             ("render+readback", self.times[0]),
+            ("sensor model", self.times[3]),
             ("extraction", self.times[1]),
             ("estimation", self.times[2]),
         ]
     }
 
     fn camera_frame(&self) -> Option<&CameraFrame> {
-        self.last.as_ref()
+        self.last.as_ref().map(LastFrame::get)
     }
 
     fn scene(&self) -> Option<SharedScene> {

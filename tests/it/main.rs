@@ -22,6 +22,7 @@ mod plant_obstacles;
 mod plant_rapier;
 mod plant_sensors;
 mod render_barcode;
+mod render_fast;
 mod render_frames;
 mod render_geometry;
 mod render_golden;
