@@ -119,6 +119,9 @@ struct Samplers {
 
 struct PixyTarget {
     sizes: [[u32; 2]; 3],
+    /// Size of the texture (and of the buffer's layout): at least the stacked views; the
+    /// views use its top-left part.
+    capacity: [u32; 2],
     /// Top row of each camera's viewport in the shared texture.
     offsets: [u32; 3],
     view: wgpu::TextureView,
@@ -872,25 +875,47 @@ impl Renderer {
         );
     }
 
+    /// Makes the Pixy2 target fit `sizes`. A target that is large enough is kept (only the
+    /// layout of the part read back changes): the sensor models' pass-1 views change size
+    /// by a few pixels from frame to frame, and a new texture, depth buffer and readback
+    /// buffer every frame cost more than the render. A target made to grow gets 1/8 more room
+    /// on each side; the first is made to measure (the ideal camera's views never change).
     fn ensure_pixy_target(&mut self, sizes: [[u32; 2]; 3]) -> Result<(), RenderError> {
-        if self.pixy.as_ref().is_some_and(|t| t.sizes == sizes) {
-            return Ok(());
-        }
         let width = sizes.iter().map(|s| s[0]).max().unwrap_or(1);
         let height: u32 = sizes.iter().map(|s| s[1]).sum();
+        let offsets = [0, sizes[0][1], sizes[0][1] + sizes[1][1]];
+        if let Some(t) = self.pixy.as_mut() {
+            if t.sizes == sizes {
+                return Ok(());
+            }
+            if width <= t.capacity[0] && height <= t.capacity[1] {
+                t.layout = ReadbackLayout::new(width, height, 4)?;
+                t.sizes = sizes;
+                t.offsets = offsets;
+                return Ok(());
+            }
+        }
         let max = self.ctx.device.limits().max_texture_dimension_2d;
         if width > max || height > max {
             return Err(RenderError::InvalidInput(format!(
                 "three camera images stacked need {width} x {height} px; this adapter allows {max}"
             )));
         }
+        let capacity = match &self.pixy {
+            Some(t) => [
+                (width + width / 8).max(t.capacity[0]).min(max),
+                (height + height / 8).max(t.capacity[1]).min(max),
+            ],
+            None => [width, height],
+        };
+        let extent = wgpu::Extent3d {
+            width: capacity[0],
+            height: capacity[1],
+            depth_or_array_layers: 1,
+        };
         let texture = self.ctx.device.create_texture(&wgpu::TextureDescriptor {
             label: Some("pixy views"),
-            size: wgpu::Extent3d {
-                width,
-                height,
-                depth_or_array_layers: 1,
-            },
+            size: extent,
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
@@ -904,11 +929,7 @@ impl Renderer {
             .device
             .create_texture(&wgpu::TextureDescriptor {
                 label: Some("pixy depth"),
-                size: wgpu::Extent3d {
-                    width,
-                    height,
-                    depth_or_array_layers: 1,
-                },
+                size: extent,
                 mip_level_count: 1,
                 sample_count: 1,
                 dimension: wgpu::TextureDimension::D2,
@@ -917,16 +938,16 @@ impl Renderer {
                 view_formats: &[],
             })
             .create_view(&wgpu::TextureViewDescriptor::default());
-        let layout = ReadbackLayout::new(width, height, 4)?;
-        let buffer = readback_buffer(&self.ctx, "pixy readback", &layout);
-        let offsets = [0, sizes[0][1], sizes[0][1] + sizes[1][1]];
+        let full = ReadbackLayout::new(capacity[0], capacity[1], 4)?;
+        let buffer = readback_buffer(&self.ctx, "pixy readback", &full);
         self.pixy = Some(PixyTarget {
             sizes,
+            capacity,
             offsets,
             view,
             depth_view,
             texture,
-            layout,
+            layout: ReadbackLayout::new(width, height, 4)?,
             buffer,
         });
         Ok(())
