@@ -70,5 +70,31 @@ fn one_hour(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, kinematic_loop, one_hour);
+/// The full pipeline (rapier plant, three rendered cameras, extractor, SMC) of paper-fig5 for
+/// 2 simulated seconds, with the Pixy2 camera model (the default) and the ideal pinhole.
+fn full_pipeline(c: &mut Criterion) {
+    let mut g = c.benchmark_group("full_pipeline_2s");
+    g.sample_size(10);
+    g.measurement_time(std::time::Duration::from_secs(20));
+    g.throughput(Throughput::Elements(2));
+    for model in ["pixy2", "ideal"] {
+        let sc = Scenario::builtin(
+            "paper-fig5",
+            &[format!("sensors.camera.model={model}"), "duration=2".into()],
+        )
+        .expect("built-in scenario");
+        let opts = RunOptions::in_memory();
+        // Without a GPU adapter the rendered run cannot start: skip it.
+        if let Err(e) = run(&sc, &opts, |_| {}) {
+            eprintln!("full pipeline bench ({model}) skipped: {e}");
+            continue;
+        }
+        g.bench_function(format!("camera_{model}"), |b| {
+            b.iter(|| run(&sc, &opts, |_| {}).expect("run"))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, kinematic_loop, one_hour, full_pipeline);
 criterion_main!(benches);

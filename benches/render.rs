@@ -59,7 +59,48 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.finish();
+    pixy2(c);
     eprintln!("render bench adapter: {adapter}");
+}
+
+/// The Pixy2 camera model (the default): one frame of the three cameras of a robot driving
+/// the circle at 0.5 m/s (motion blur, rolling shutter, noise), as the line programs take it
+/// (only the samples the grabbers read) and in full (raw frames and video views).
+fn pixy2(c: &mut Criterion) {
+    let sc = Scenario::builtin("paper-fig5", &["sensors.camera.model=pixy2".into()])
+        .expect("built-in scenario");
+    let made = AdapterPreference::from_env().and_then(|pref| Scene::new(&sc, pref));
+    let mut scene = match made {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("pixy2 render bench skipped: {e}");
+            return;
+        }
+    };
+    let circle = Circle::from_track(&sc.track);
+    let omega = 0.5 / circle.radius;
+    let mut k = 0u64;
+    let mut g = c.benchmark_group("render");
+    for full in [false, true] {
+        let name = if full {
+            "pixy2_x3_full_frame"
+        } else {
+            "pixy2_x3_working_image"
+        };
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                k += 1;
+                let t = k as f64 / 60.0;
+                let at = |s: f64| pixytrack::scene::flat_chassis(&pose(&circle, omega * s));
+                if full {
+                    scene.render_frame(&at, t, k).map(|_| ()).unwrap()
+                } else {
+                    scene.render_working(&at, t, k).map(|_| ()).unwrap()
+                }
+            })
+        });
+    }
+    g.finish();
 }
 
 criterion_group!(benches, bench);
