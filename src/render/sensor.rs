@@ -84,6 +84,10 @@ pub struct SensorGeometry {
     pub focal: [f64; 2],
     rays: Vec<[f64; 2]>,
     rays32: Vec<[f32; 2]>,
+    /// Per group of four sensor rows 4r .. 4r + 4: the rays of the greens of row 4r (odd
+    /// columns), then those of row 4r + 1 (even columns), `size[0] / 2` each; the samples
+    /// the line program's grabber reads, contiguous.
+    green_rays: Vec<[f32; 2]>,
     vignette: Vec<f32>,
     /// Largest |x_n|, |y_n| over all rays.
     pub extent: [f64; 2],
@@ -121,12 +125,23 @@ impl SensorGeometry {
                 vignette.push((1.0 - p.vignetting * r2) as f32);
             }
         }
-        let rays32 = rays.iter().map(|r| [r[0] as f32, r[1] as f32]).collect();
+        let rays32: Vec<[f32; 2]> = rays.iter().map(|r| [r[0] as f32, r[1] as f32]).collect();
+        let mut green_rays = Vec::with_capacity(size[0] * size[1] / 4);
+        for r in 0..size[1] / 4 {
+            let (top, bottom) = (4 * r, 4 * r + 1);
+            green_rays.extend((1..size[0]).step_by(2).map(|c| rays32[top * size[0] + c]));
+            green_rays.extend(
+                (0..size[0])
+                    .step_by(2)
+                    .map(|c| rays32[bottom * size[0] + c]),
+            );
+        }
         Self {
             size,
             focal,
             rays,
             rays32,
+            green_rays,
             vignette,
             extent,
         }
@@ -413,21 +428,46 @@ impl<'a> Exposer<'a> {
     /// The raw sample of sensor pixel (`col`, `row`), with `hs` = [`Self::row_homs`] of the row.
     #[inline(always)]
     fn pixel(&self, col: usize, row: usize, hs: &[[f32; 9]]) -> u8 {
+        let i = row * self.geom.size[0] + col;
+        let ch = bayer_channel(col, row);
+        let [rx, ry] = self.geom.rays32[i];
+        let mut acc = 0.0f32;
+        for m in hs {
+            acc += self.sample_along(m, rx, ry, ch);
+        }
+        self.finish(col, row, acc, hs.len())
+    }
+
+    /// The bilinear sample of channel `ch` along ray (`rx`, `ry`) through homography `m`.
+    #[inline(always)]
+    fn sample_along(&self, m: &[f32; 9], rx: f32, ry: f32, ch: usize) -> f32 {
+        let qz = m[6] * rx + m[7] * ry + m[8];
+        let qx = m[0] * rx + m[1] * ry + m[2];
+        let qy = m[3] * rx + m[4] * ry + m[5];
+        self.sample(qx / qz, qy / qz, ch)
+    }
+
+    /// For each ray of `rays`, the sum over the sub-exposures `hs` of its samples of channel
+    /// `ch`, into `acc` (summed in the order of `hs`, as [`Self::pixel`] does).
+    #[inline(always)]
+    fn accumulate(&self, rays: &[[f32; 2]], hs: &[[f32; 9]], ch: usize, acc: &mut [f32]) {
+        acc.fill(0.0);
+        for m in hs {
+            for (a, &[rx, ry]) in acc.iter_mut().zip(rays) {
+                *a += self.sample_along(m, rx, ry, ch);
+            }
+        }
+    }
+
+    /// The raw sample of sensor pixel (`col`, `row`) from the sum `acc` of its `n`
+    /// sub-exposure samples: light, overlays, noise, 8-bit rounding.
+    #[inline(always)]
+    fn finish(&self, col: usize, row: usize, acc: f32, n: usize) -> u8 {
         let geom = self.geom;
         let input = self.input;
         let p = input.params;
-        let w = geom.size[0];
-        let i = row * w + col;
-        let ch = bayer_channel(col, row);
-        let [rx, ry] = geom.rays32[i];
-        let mut acc = 0.0f32;
-        for m in hs {
-            let qz = m[6] * rx + m[7] * ry + m[8];
-            let qx = m[0] * rx + m[1] * ry + m[2];
-            let qy = m[3] * rx + m[4] * ry + m[5];
-            acc += self.sample(qx / qz, qy / qz, ch);
-        }
-        let albedo = acc * (1.0 / hs.len().max(1) as f32);
+        let i = row * geom.size[0] + col;
+        let albedo = acc * (1.0 / n.max(1) as f32);
         let mut light = self.ambient;
         if p.lamp {
             if let Some(fp) = input.lamp_pose.floor_point(geom.rays[i]) {
@@ -436,6 +476,7 @@ impl<'a> Exposer<'a> {
         }
         let mut v = f64::from(albedo * light * geom.vignette[i]);
         if !input.overlays.is_empty() {
+            let ch = bayer_channel(col, row);
             let video = [(col as f64 + 0.5) / 2.0, (row as f64 + 0.5) / 2.0];
             for ov in input.overlays {
                 v = blend_overlay(ov, video, ch, v);
@@ -483,6 +524,92 @@ pub fn expose(
     out
 }
 
+/// The raw Bayer frame of one camera as the plain reference implementation computes it: one
+/// straightforward loop per pixel, in the order the module docs describe. [`expose`] and
+/// [`expose_working`] are its optimised forms and are tested to give the same bytes.
+pub fn expose_reference(
+    geom: &SensorGeometry,
+    view: &PinholeView,
+    picture: &RgbaImage,
+    input: &ExposeInput<'_>,
+) -> Vec<u8> {
+    let [w, h] = geom.size;
+    let p = input.params;
+    // The inner loop runs in f32 (a sample position to 1e-4 px is plenty).
+    let homs: Vec<[f32; 9]> = input
+        .subs
+        .iter()
+        .map(|s| {
+            let m = view.homography(&s.pose);
+            std::array::from_fn(|k| m[(k / 3, k % 3)] as f32)
+        })
+        .collect();
+    let scale = input.exposure_ms / REFERENCE_EXPOSURE_MS;
+    let (pw, ph) = picture.dimensions();
+    let (pwu, phu) = (pw as usize, ph as usize);
+    let px = picture.as_raw();
+    let (xmax, ymax) = ((pw - 1) as f32, (ph - 1) as f32);
+    let sample = |u: f32, v: f32, ch: usize| -> f32 {
+        // Pixel centres at i + 0.5; clamp to the edge.
+        let x = (u - 0.5).clamp(0.0, xmax);
+        let y = (v - 0.5).clamp(0.0, ymax);
+        let (x0, y0) = (x as usize, y as usize);
+        let (x1, y1) = ((x0 + 1).min(pwu - 1), (y0 + 1).min(phu - 1));
+        let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+        let at = |xx: usize, yy: usize| f32::from(px[(yy * pwu + xx) * 4 + ch]);
+        let (a, b) = (at(x0, y0), at(x1, y0));
+        let (c, d) = (at(x0, y1), at(x1, y1));
+        let top = a + (b - a) * fx;
+        let bot = c + (d - c) * fx;
+        top + (bot - top) * fy
+    };
+    let (shot2, read2) = (p.noise[0] * p.noise[0], p.noise[1] * p.noise[1]);
+    let noisy = shot2 > 0.0 || read2 > 0.0;
+    let mut out = vec![0u8; w * h];
+    // Light without the lamp and vignetting, and the gain, folded into one factor.
+    let base = (scale * p.gain) as f32;
+    let lamp_gain = (scale * p.gain) as f32;
+    out.par_chunks_mut(w).enumerate().for_each(|(row, line)| {
+        let range = input.rows[row].clone();
+        let inv_n = 1.0 / range.len().max(1) as f32;
+        let hs = &homs[range];
+        let rays = &geom.rays32[row * w..(row + 1) * w];
+        let vig = &geom.vignette[row * w..(row + 1) * w];
+        for (col, o) in line.iter_mut().enumerate() {
+            let ch = bayer_channel(col, row);
+            let [rx, ry] = rays[col];
+            let mut acc = 0.0f32;
+            for m in hs {
+                let qz = m[6] * rx + m[7] * ry + m[8];
+                let qx = m[0] * rx + m[1] * ry + m[2];
+                let qy = m[3] * rx + m[4] * ry + m[5];
+                acc += sample(qx / qz, qy / qz, ch);
+            }
+            let albedo = acc * inv_n;
+            let mut light = p.ambient as f32 * base;
+            if p.lamp {
+                let r = geom.rays[row * w + col];
+                if let Some(fp) = input.lamp_pose.floor_point(r) {
+                    light += lamp_irradiance(&input.lamp_pose, fp) as f32 * lamp_gain;
+                }
+            }
+            let mut v = f64::from(albedo * light * vig[col]);
+            if !input.overlays.is_empty() {
+                let video = [(col as f64 + 0.5) / 2.0, (row as f64 + 0.5) / 2.0];
+                for ov in input.overlays {
+                    v = blend_overlay(ov, video, ch, v);
+                }
+            }
+            if noisy {
+                let var = shot2 * (v / p.gain).max(0.0) + read2;
+                v += p.gain * var.sqrt() * gaussian(input.seed, (row * w + col) as u64);
+            }
+            *o = v.round().clamp(0.0, 255.0) as u8;
+        }
+    });
+    out
+}
+
 /// Columns of the line program's working image (see `vision::capture`).
 pub const WORKING_WIDTH: usize = 636;
 /// Rows of the line program's working image.
@@ -511,11 +638,16 @@ pub fn expose_working(
         .enumerate()
         .for_each(|(r, line)| {
             // Sensor row 4r: greens at odd columns; row 4r + 1: greens at even columns.
+            const HALF: usize = 316;
             let (top, bottom) = (4 * r, 4 * r + 1);
+            let rays = &geom.green_rays[r * 2 * HALF..(r + 1) * 2 * HALF];
             let (ht, hb) = (ex.row_homs(top), ex.row_homs(bottom));
-            for c in (0..w).step_by(2) {
-                line[c] = ex.pixel(c, bottom, hb);
-                line[c + 1] = ex.pixel(c + 1, top, ht);
+            let mut acc = [[0f32; HALF]; 2];
+            ex.accumulate(&rays[..HALF], ht, 1, &mut acc[0]);
+            ex.accumulate(&rays[HALF..], hb, 1, &mut acc[1]);
+            for j in 0..HALF {
+                line[2 * j] = ex.finish(2 * j, bottom, acc[1][j], hb.len());
+                line[2 * j + 1] = ex.finish(2 * j + 1, top, acc[0][j], ht.len());
             }
             let (even, odd) = (line[w - 2], line[w - 1]);
             for c in w..WORKING_WIDTH {
@@ -747,6 +879,53 @@ mod tests {
         }
         // Barrel distortion widens the field.
         assert!(g.extent[0] > 30f64.to_radians().tan());
+    }
+
+    /// A pass-1 picture of seeded noise with smooth stripes, a view over it, and a moving
+    /// camera: the optimised sensor passes against the plain reference, byte for byte.
+    #[test]
+    fn optimised_passes_match_the_reference() {
+        let mut p = CameraParams::preset(CameraModel::Pixy2);
+        let g = SensorGeometry::new([316, 208], [60.0, 40.0], &p);
+        let end = CameraPose::straight_down([1.0, 2.0, 0.45], 0.3);
+        let at = |t: f64| CameraPose::straight_down([1.0 + 0.5 * t, 2.0, 0.45], 0.3 + 1.5 * t);
+        let (times, rows) = schedule(0.0, 0.010, 0.012, 416, 5);
+        let subs: Vec<SubExposure> = times
+            .iter()
+            .map(|&t| SubExposure { t, pose: at(t) })
+            .collect();
+        let probes: Vec<CameraPose> = subs.iter().map(|s| s.pose).collect();
+        let view = pinhole_for(&g, &end, &probes, 2048);
+        let picture = RgbaImage::from_fn(view.size[0], view.size[1], |x, y| {
+            let h = splitmix(u64::from(x) << 32 | u64::from(y));
+            let stripe = if (x / 37 + y / 23) % 2 == 0 { 200 } else { 30 };
+            let n = |k: u32| (stripe + (h >> (8 * k)) as u8 % 25) as u8;
+            image::Rgba([n(0), n(1), n(2), 255])
+        });
+        let overlays = [
+            Overlay::blob([100.0, 80.0], 30.0, [25, 22, 20]),
+            Overlay::glare([250.0, 150.0], 40.0, 0.8),
+            Overlay::band(170.0, 190.0, 316, [25, 22, 20]),
+        ];
+        for (lamp, ov) in [(false, &overlays[..0]), (true, &overlays[..])] {
+            p.lamp = lamp;
+            let input = ExposeInput {
+                params: &p,
+                exposure_ms: 10.0,
+                subs: &subs,
+                rows: &rows,
+                lamp_pose: end,
+                overlays: ov,
+                seed: 99,
+            };
+            let reference = expose_reference(&g, &view, &picture, &input);
+            let full = expose(&g, &view, &picture, &input);
+            let differ = reference.iter().zip(&full).filter(|(a, b)| a != b).count();
+            assert_eq!(differ, 0, "lamp {lamp}: {differ} samples differ");
+            let working = expose_working(&g, &view, &picture, &input).expect("stock sensor");
+            let want = crate::vision::WorkingImage::from_bayer(632, 416, &reference).unwrap();
+            assert_eq!(&working[..], want.pixels(), "lamp {lamp}");
+        }
     }
 
     #[test]
