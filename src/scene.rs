@@ -210,6 +210,8 @@ pub struct Scene {
     seed: u64,
     /// Wall time of the CPU sensor pass since the last [`Scene::take_sensor_seconds`], s.
     sensor_s: f64,
+    /// Pass-1 pictures of a frame done with, for the next frame to render into.
+    spare: Option<[RgbaImage; 3]>,
 }
 
 impl std::fmt::Debug for Scene {
@@ -259,6 +261,7 @@ impl Scene {
             exposure_ms: [camera.exposure_ms; 3],
             seed: sc.seed,
             sensor_s: 0.0,
+            spare: None,
             renderer,
             base_floor,
             floor_size,
@@ -441,6 +444,12 @@ impl Scene {
         std::mem::take(&mut self.sensor_s)
     }
 
+    /// Hands back a deferred frame that is done with: the next frame renders its pass-1
+    /// pictures into the same memory.
+    pub fn recycle(&mut self, frame: DeferredFrame) {
+        self.spare = Some(frame.pictures);
+    }
+
     /// The effective camera model.
     pub fn camera(&self) -> &CameraParams {
         &self.camera
@@ -595,7 +604,8 @@ impl Scene {
                 orientation: Some(end.rotation),
             }
         });
-        let pictures = self.renderer.render_pixy(&pass1)?;
+        let mut pictures = self.spare.take().unwrap_or_default();
+        self.renderer.render_pixy_into(&pass1, &mut pictures)?;
         let used = self.exposure_ms;
         let effects: [PixelEffects; 3] =
             std::array::from_fn(|i| self.faults.pixel_effects(i, t, frame));

@@ -107,6 +107,19 @@ impl ReadbackLayout {
         cols: std::ops::Range<u32>,
         rows: std::ops::Range<u32>,
     ) -> Result<Vec<u8>, RenderError> {
+        let mut out = Vec::new();
+        self.unpad_region_into(padded, cols, rows, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Self::unpad_region`] into `out` (cleared first; its memory is reused).
+    pub fn unpad_region_into(
+        &self,
+        padded: &[u8],
+        cols: std::ops::Range<u32>,
+        rows: std::ops::Range<u32>,
+        out: &mut Vec<u8>,
+    ) -> Result<(), RenderError> {
         if rows.start > rows.end
             || rows.end > self.height
             || cols.start > cols.end
@@ -128,12 +141,13 @@ impl ReadbackLayout {
         let bpt = self.bytes_per_texel as usize;
         let (c0, c1) = (cols.start as usize * bpt, cols.end as usize * bpt);
         let pitch = self.padded_bytes_per_row as usize;
-        let mut out = Vec::with_capacity((c1 - c0) * rows.len());
+        out.clear();
+        out.reserve((c1 - c0) * rows.len());
         for r in rows {
             let start = r as usize * pitch;
             out.extend_from_slice(&padded[start + c0..start + c1]);
         }
-        Ok(out)
+        Ok(())
     }
 
     /// All rows, tightly packed.
@@ -191,6 +205,10 @@ mod tests {
         let sub = l.unpad_region(&buf, 1..3, 2..4).unwrap();
         let want: Vec<u8> = (28..36u8).chain(40..48u8).collect();
         assert_eq!(sub, want);
+        // Into a used buffer: its old contents go.
+        let mut reused = vec![7u8; 100];
+        l.unpad_region_into(&buf, 1..3, 2..4, &mut reused).unwrap();
+        assert_eq!(reused, want);
     }
 
     #[test]

@@ -957,6 +957,18 @@ impl Renderer {
     /// images share one texture, stacked top to bottom in three viewports. Overlays of each
     /// camera are blended in the same pass.
     pub fn render_pixy(&mut self, cams: &[PixyCamera; 3]) -> Result<[RgbaImage; 3], RenderError> {
+        let mut out: [RgbaImage; 3] = Default::default();
+        self.render_pixy_into(cams, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Self::render_pixy`] into `out`, reusing its images' memory (a run renders a frame
+    /// every 1/60 s: fresh megabyte buffers each time cost page faults).
+    pub fn render_pixy_into(
+        &mut self,
+        cams: &[PixyCamera; 3],
+        out: &mut [RgbaImage; 3],
+    ) -> Result<(), RenderError> {
         for (i, c) in cams.iter().enumerate() {
             c.validate().map_err(|e| match e {
                 RenderError::InvalidInput(m) => {
@@ -969,7 +981,7 @@ impl Renderer {
         let device = self.ctx.device.clone();
         let result = scoped(&device, "rendering the Pixy2 views", || {
             self.ensure_pixy_target(sizes)?;
-            self.draw_pixy(cams)
+            self.draw_pixy(cams, out)
         });
         if matches!(
             result,
@@ -1014,7 +1026,11 @@ impl Renderer {
         }
     }
 
-    fn draw_pixy(&mut self, cams: &[PixyCamera; 3]) -> Result<[RgbaImage; 3], RenderError> {
+    fn draw_pixy(
+        &mut self,
+        cams: &[PixyCamera; 3],
+        out: &mut [RgbaImage; 3],
+    ) -> Result<(), RenderError> {
         let floor_size = self.floor.size;
         for (i, c) in cams.iter().enumerate() {
             let u = CameraUniform::new(&c.view_proj(), c.resolution, floor_size);
@@ -1130,12 +1146,13 @@ impl Renderer {
         self.ctx.queue.submit(Some(encoder.finish()));
         let offsets = target.offsets;
         with_mapped(&self.ctx, &target.buffer, layout.buffer_size(), |bytes| {
-            let one = |i: usize| {
+            for (i, img) in out.iter_mut().enumerate() {
                 let [w, h] = sizes_of(cams)[i];
-                let px = layout.unpad_region(bytes, 0..w, offsets[i]..offsets[i] + h)?;
-                to_image(w, h, px)
-            };
-            Ok([one(0)?, one(1)?, one(2)?])
+                let mut px = std::mem::take(img).into_raw();
+                layout.unpad_region_into(bytes, 0..w, offsets[i]..offsets[i] + h, &mut px)?;
+                *img = to_image(w, h, px)?;
+            }
+            Ok(())
         })
     }
 

@@ -185,6 +185,9 @@ impl Sensing for CameraSensing {
         let t0 = Instant::now();
         let (frame, sensor_s) = {
             let mut scene = self.scene.lock().map_err(|_| SensingError::Poisoned)?;
+            if let Some(LastFrame::Deferred { frame, .. }) = self.last.take() {
+                scene.recycle(*frame);
+            }
             let frame = match self.camera.mount {
                 Mount::Chassis => scene.render_working(chassis_at, t, self.frame)?,
                 Mount::Nominal => {
