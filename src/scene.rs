@@ -51,6 +51,8 @@ pub struct WorkingFrame {
 }
 
 /// A full frame, made already or on demand from the exposure's pass-1 pictures.
+// One per camera frame, moved once: boxing the ready frame would buy nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 pub enum FullFrame {
     /// Made with the exposure.

@@ -17,6 +17,11 @@
 //!    samples of its colour channel. Then light (vignetting x (ambient + lamp)), exposure x gain,
 //!    lens overlays, seeded noise, and 8-bit rounding.
 //!
+//! The line program reads only the greens of sensor rows 4r and 4r + 1 (`vision::capture`):
+//! [`expose_working`] makes just those samples, straight into the 636 x 104 working image, with
+//! the same per-pixel kernel as the full frame ([`expose`]), so the bytes are those of capturing
+//! the full frame. [`expose_reference`] is the plain per-pixel loop both are tested against.
+//!
 //! Lens overlays (occlusion, glare) are drawn in the sensor image here, at the same positions
 //! (video pixels) and with the same edge profile as the pinhole renderer's overlay shader.
 //! Noise is a counter-based hash of (seed, frame, camera, pixel), so it is deterministic and
@@ -494,7 +499,7 @@ impl<'a> Exposer<'a> {
 /// library call `round` is on the baseline x86-64 target.
 #[inline(always)]
 fn round_u8(v: f64) -> u8 {
-    if !(v >= 0.0) {
+    if v.is_nan() || v < 0.0 {
         return 0;
     }
     if v >= 254.5 {
@@ -650,8 +655,8 @@ pub fn expose_working(
                 line[2 * j + 1] = ex.finish(2 * j + 1, top, acc[0][j], ht.len());
             }
             let (even, odd) = (line[w - 2], line[w - 1]);
-            for c in w..WORKING_WIDTH {
-                line[c] = if c % 2 == 1 { odd } else { even };
+            for (c, o) in line.iter_mut().enumerate().skip(w) {
+                *o = if c % 2 == 1 { odd } else { even };
             }
         });
     Some(out)
@@ -899,7 +904,7 @@ mod tests {
         let picture = RgbaImage::from_fn(view.size[0], view.size[1], |x, y| {
             let h = splitmix(u64::from(x) << 32 | u64::from(y));
             let stripe = if (x / 37 + y / 23) % 2 == 0 { 200 } else { 30 };
-            let n = |k: u32| (stripe + (h >> (8 * k)) as u8 % 25) as u8;
+            let n = |k: u32| stripe + (h >> (8 * k)) as u8 % 25;
             image::Rgba([n(0), n(1), n(2), 255])
         });
         let overlays = [

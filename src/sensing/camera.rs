@@ -60,6 +60,8 @@ pub struct CameraSensing {
 
 /// The last frame: made with the exposure, or made on the first [`Sensing::camera_frame`]
 /// call from the exposure's pass-1 pictures (runs that keep no frames never make it).
+// One, replaced every frame: boxing a variant would buy nothing.
+#[allow(clippy::large_enum_variant)]
 enum LastFrame {
     Ready(CameraFrame),
     Deferred {
