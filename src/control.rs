@@ -5,12 +5,14 @@
 //! clamped.
 //!
 //! The loop talks to any controller through the [`Controller`] trait ([`controller`]): the
-//! SMC ([`SmcController`], `kind = "smc"`), the one-Pixy2 PID baseline ([`pid`]) and a user
-//! program over the JSON-lines protocol ([`external`]).
+//! SMC ([`SmcController`], `kind = "smc"`), the one-Pixy2 PID baseline ([`pid`]), a user
+//! program over the JSON-lines protocol ([`external`]) and existing Pixy2 robot code over the
+//! Pixy2 packet protocol ([`pixy2`]).
 
 pub mod controller;
 pub mod external;
 pub mod pid;
+pub mod pixy2;
 
 pub use controller::{
     create as create_controller, Command, ControlInput, ControlOutput, Controller, ControllerEnv,

@@ -1,7 +1,8 @@
 //! `[controller]`: which controller drives the wheels (`kind`), and its keys: the
 //! sliding-mode controller of eqs (14)-(19) (`smc`, the default), the one-Pixy2 PID baseline
-//! of the Pixy2 line-following demos (`pid`), or a user program speaking the JSON-lines
-//! protocol (`external`).
+//! of the Pixy2 line-following demos (`pid`), a user program speaking the JSON-lines
+//! protocol (`external`), or existing Pixy2 robot code speaking the Pixy2 packet protocol to
+//! each simulated camera (`pixy2`).
 
 use std::path::PathBuf;
 
@@ -18,6 +19,20 @@ pub enum ControllerKind {
     Pid,
     /// A user program in lockstep over stdin/stdout (keys `command`, `timeout_ms`).
     External,
+    /// Existing Pixy2 robot code talking the Pixy2 packet protocol to each camera
+    /// (keys `command`, `timeout_ms`, `pixy2_link`, `pixy2_cameras`).
+    Pixy2,
+}
+
+/// How a `pixy2` program reaches each camera.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Pixy2Link {
+    /// A Unix-domain stream socket per camera (as the I2C or SPI link of the Arduino
+    /// library: one endpoint per camera).
+    Socket,
+    /// A pseudo-terminal per camera, for code that opens a serial port (the UART link).
+    Pty,
 }
 
 /// Switching function of the SMC.
@@ -57,10 +72,17 @@ pub struct Controller {
     pub intersection_speed: f64,
     /// PID: which Pixy2 the PID follows (1 ahead, 2 at the robot centre, 3 behind).
     pub sensor: u8,
-    /// External: the program and its arguments, run in the scenario file's folder.
+    /// External and pixy2: the program and its arguments, run in the scenario file's folder.
     pub command: Vec<String>,
-    /// External: how long to wait for each reply, ms.
+    /// External: how long to wait for each reply, ms; pixy2: how long one control tick may
+    /// take (wall clock) before the program has synchronised, ms.
     pub timeout_ms: f64,
+    /// Pixy2: the transport of the camera endpoints, `socket` (default) or `pty`.
+    pub pixy2_link: Pixy2Link,
+    /// Pixy2: which sensor (1 ahead, 2 centre, 3 behind) each endpoint serves, endpoint 1
+    /// first: 1 to 3 distinct sensors. The default `[2, 1, 3]` puts the centre camera,
+    /// the one the PID baseline follows, on endpoint 1, where single-camera code looks.
+    pub pixy2_cameras: Vec<u8>,
     /// Folder the external program runs in: the scenario file's folder (set when a file
     /// is loaded; the current folder otherwise). Not a key.
     #[serde(skip)]
@@ -94,6 +116,8 @@ impl Default for Controller {
             sensor: 2,
             command: Vec::new(),
             timeout_ms: 1000.0,
+            pixy2_link: Pixy2Link::Socket,
+            pixy2_cameras: vec![2, 1, 3],
             workdir: WorkDir(None),
         }
     }
@@ -102,3 +126,34 @@ impl Default for Controller {
 /// The PID baseline's default gains (kp, ki, kd), tuned once on the paper's robot and then
 /// frozen (the procedure and its sweep are in the README, "Bring your own controller").
 pub const PID_DEFAULT_GAINS: [f64; 3] = [0.2, 0.01, 0.002];
+
+/// The range checks of the `pixy2` keys, and what `kind = "pixy2"` needs of the rest of the
+/// scenario (a program to run; Pixy2 features to serve).
+pub(crate) fn check_pixy2(v: &mut super::validate::Validator, sc: &super::Scenario) {
+    let c = &sc.controller;
+    let cams = &c.pixy2_cameras;
+    let distinct = cams.iter().enumerate().all(|(i, s)| !cams[..i].contains(s));
+    if cams.is_empty() || cams.len() > 3 || !distinct || cams.iter().any(|s| !(1..=3).contains(s)) {
+        v.fail(
+            "controller.pixy2_cameras",
+            "must list 1 to 3 distinct sensors (1, 2 or 3), endpoint 1 first, e.g. [2, 1, 3]",
+        );
+    }
+    if c.kind != ControllerKind::Pixy2 {
+        return;
+    }
+    match c.command.first() {
+        None => v.fail(
+            "controller.command",
+            "kind = \"pixy2\" needs the program to run, e.g. [\"python3\", \"line_follow.py\"]",
+        ),
+        Some(p) if p.trim().is_empty() => v.fail("controller.command", "the program name is empty"),
+        _ => {}
+    }
+    if sc.sensors.model == super::SensorModel::Truth {
+        v.fail(
+            "controller.kind",
+            "\"pixy2\" serves the Pixy2s' line features: it needs sensors.model = \"camera\" or \"geometric\", not \"truth\"",
+        );
+    }
+}

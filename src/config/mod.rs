@@ -35,7 +35,7 @@ mod validate;
 
 pub use builtin::BUILTIN_SCENARIOS;
 pub use camera::{CameraConfig, CameraModel, CameraParams, Mount, REFERENCE_EXPOSURE_MS};
-pub use controller::{Controller, ControllerKind, Switching, PID_DEFAULT_GAINS};
+pub use controller::{Controller, ControllerKind, Pixy2Link, Switching, PID_DEFAULT_GAINS};
 pub use error::{ConfigError, InvalidKey};
 pub use estimator::{Calibration, CircleFit, EstimatorConfig, HeadingSource};
 pub use faults::{Fault, FaultKind, OcclusionShape, SensorSel};

@@ -53,6 +53,7 @@ impl Scenario {
         robot(&mut v, &self.robot);
         track(&mut v, &self.track);
         controller(&mut v, &self.controller);
+        super::controller::check_pixy2(&mut v, self);
         if self.controller.kind == super::ControllerKind::Pid
             && self.sensors.model == super::SensorModel::Truth
         {

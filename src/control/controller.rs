@@ -236,6 +236,7 @@ pub fn create(sc: &Scenario, env: &ControllerEnv) -> Result<Box<dyn Controller>,
         ControllerKind::Smc => Box::new(SmcController::new(sc)),
         ControllerKind::Pid => Box::new(super::pid::PidController::new(sc)),
         ControllerKind::External => Box::new(super::external::ExternalController::spawn(sc, env)?),
+        ControllerKind::Pixy2 => Box::new(super::pixy2::Pixy2Controller::spawn(sc, env)?),
     })
 }
 
