@@ -25,7 +25,8 @@
 //! answered with the next frame), or (c) sleeps. Everything the program asks before that is
 //! answered from the frame of this tick, in the order it asks, so a run does not depend on
 //! how fast the program or the machine is, and the same program gives byte-identical logs.
-//! A program that has not synchronised within `controller.timeout_ms` of wall time, or
+//! A program that has not synchronised within `controller.timeout_ms` of wall time (the
+//! first tick, which includes the program's start, allows at least [`STARTUP_GRACE`]), or
 //! after [`MAX_REQUESTS_PER_TICK`] requests in one tick, that exits, or that writes a
 //! malformed motor line ends the run with `controller_failed`. Its stdout and stderr go to
 //! `controller.log`.
@@ -51,7 +52,11 @@ use super::controller::{
 use crate::config::{Pixy2Link, Scenario, SensorModel};
 
 /// Requests one tick may serve before the program counts as never synchronising.
-pub const MAX_REQUESTS_PER_TICK: u32 = 100_000;
+pub const MAX_REQUESTS_PER_TICK: u32 = 10_000;
+
+/// Wall time the first tick allows at least, for the program to start (an interpreter on a
+/// busy machine can take over a second).
+pub const STARTUP_GRACE: Duration = Duration::from_secs(10);
 
 /// Output lines kept for the failure report.
 const TAIL: usize = 20;
@@ -129,6 +134,7 @@ pub struct Pixy2Controller {
     sleep: Option<(f64, Sender<Vec<u8>>)>,
     timeout: Duration,
     tail: Arc<Mutex<VecDeque<String>>>,
+    started: bool,
     failed: bool,
 }
 
@@ -241,6 +247,7 @@ impl Pixy2Controller {
             sleep: None,
             timeout: Duration::from_secs_f64(c.timeout_ms / 1000.0),
             tail,
+            started: false,
             failed: false,
         })
     }
@@ -317,7 +324,13 @@ impl Controller for Pixy2Controller {
             }
             let _ = reply.send(time_reply(t));
         }
-        let deadline = Instant::now() + self.timeout;
+        let allowed = if self.started {
+            self.timeout
+        } else {
+            self.timeout.max(STARTUP_GRACE)
+        };
+        self.started = true;
+        let deadline = Instant::now() + allowed;
         let mut served = 0u32;
         loop {
             let now = Instant::now();
@@ -335,9 +348,10 @@ impl Controller for Pixy2Controller {
                         return Err(self.fail(
                             format!(
                                 "the program did not synchronise (a wheel command, a features \
-                                 request without a new frame, or a sleep) within timeout_ms = {} \
-                                 ms at t = {t} s",
-                                self.timeout.as_millis()
+                                 request without a new frame, or a sleep) within {} ms at t = {t} s \
+                                 (timeout_ms; the first tick allows at least {} s to start)",
+                                allowed.as_millis(),
+                                STARTUP_GRACE.as_secs()
                             ),
                             None,
                         ));

@@ -15,6 +15,7 @@ mod faults;
 mod fuzz;
 mod mcap;
 mod paper_reference;
+mod pixy2_link;
 mod plant_attitude;
 mod plant_closed_loop;
 mod plant_motors;

@@ -85,21 +85,22 @@ fn serve_lines(s: UnixStream, tx: &Sender<Event>) -> bool {
     }
 }
 
-/// Accepts connections one after the other until `stop`.
+/// Accepts connections until `stop`, each served by its own thread (a program may open an
+/// endpoint more than once; it asks one request at a time whichever connection it uses).
 fn accept_loop(
     l: UnixListener,
     stop: Arc<AtomicBool>,
-    mut serve: impl FnMut(UnixStream) -> bool + Send + 'static,
+    serve: impl Fn(UnixStream) -> bool + Send + Sync + 'static,
 ) {
+    let serve = Arc::new(serve);
     std::thread::spawn(move || {
         for conn in l.incoming() {
             if stop.load(Ordering::SeqCst) {
                 break;
             }
             let Ok(s) = conn else { continue };
-            if !serve(s) || stop.load(Ordering::SeqCst) {
-                break;
-            }
+            let serve = serve.clone();
+            std::thread::spawn(move || serve(s));
         }
     });
 }
