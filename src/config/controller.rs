@@ -157,3 +157,44 @@ pub(crate) fn check_pixy2(v: &mut super::validate::Validator, sc: &super::Scenar
         );
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::Scenario;
+
+    /// The scenario's error text, if paper-fig5 with these `--set`s is refused.
+    fn check(sets: &[&str]) -> Result<(), String> {
+        let s: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        Scenario::builtin("paper-fig5", &s)
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn pixy2_keys_are_checked() {
+        let ok = [
+            "controller.kind=pixy2",
+            "sensors.model=geometric",
+            "controller.command=[\"python3\", \"x.py\"]",
+        ];
+        assert_eq!(check(&ok), Ok(()));
+        for (bad, key) in [
+            ("controller.pixy2_cameras=[]", "controller.pixy2_cameras"),
+            ("controller.pixy2_cameras=[1, 1]", "controller.pixy2_cameras"),
+            ("controller.pixy2_cameras=[4]", "controller.pixy2_cameras"),
+            ("controller.pixy2_cameras=[1, 2, 3, 1]", "controller.pixy2_cameras"),
+            ("controller.command=[]", "controller.command"),
+            ("sensors.model=truth", "controller.kind"),
+            ("controller.pixy2_link=usb", "pixy2_link"),
+        ] {
+            let mut s = ok.to_vec();
+            s.push(bad);
+            let err = check(&s).unwrap_err();
+            assert!(err.contains(key), "{bad}: {err}");
+        }
+        // Other kinds need no command; the mapping is still range-checked.
+        assert_eq!(check(&["controller.pixy2_cameras=[3]"]), Ok(()));
+        assert!(check(&["controller.pixy2_cameras=[0]"]).is_err());
+        assert!(check(&["controller.pixy2_link=pty"]).is_ok());
+    }
+}
