@@ -180,9 +180,15 @@ mod tests {
         assert_eq!(check(&ok), Ok(()));
         for (bad, key) in [
             ("controller.pixy2_cameras=[]", "controller.pixy2_cameras"),
-            ("controller.pixy2_cameras=[1, 1]", "controller.pixy2_cameras"),
+            (
+                "controller.pixy2_cameras=[1, 1]",
+                "controller.pixy2_cameras",
+            ),
             ("controller.pixy2_cameras=[4]", "controller.pixy2_cameras"),
-            ("controller.pixy2_cameras=[1, 2, 3, 1]", "controller.pixy2_cameras"),
+            (
+                "controller.pixy2_cameras=[1, 2, 3, 1]",
+                "controller.pixy2_cameras",
+            ),
             ("controller.command=[]", "controller.command"),
             ("sensors.model=truth", "controller.kind"),
             ("controller.pixy2_link=usb", "pixy2_link"),
