@@ -28,6 +28,7 @@ pub const SENSOR_HEIGHT: u32 = 416;
 /// The sensor column whose green a working column `c` (0..636) of stored row `r` holds, and
 /// whether it comes from the first (`4r`, false) or second (`4r + 1`, true) sensor row.
 /// Columns past the sensor's width are clamped to its last green of the same parity.
+#[cfg(test)]
 fn source_column(c: usize) -> (usize, bool) {
     let w = SENSOR_WIDTH as usize;
     let odd = c % 2 == 1;
@@ -57,12 +58,63 @@ pub(crate) fn from_bayer(width: u32, height: u32, raw: &[u8]) -> Result<Vec<u8>,
             actual: raw.len(),
         });
     }
-    let w = width as usize;
-    Ok(capture(|col, srow| raw[srow * w + col]))
+    Ok(from_sensor::<1>(raw, 0))
+}
+
+/// Working image of a 632 x 416 sensor plane of `CH`-byte pixels whose channel `channel` is
+/// the green (a raw Bayer frame: `CH = 1`): stored row `r`, column `c` < 632 takes sensor
+/// row `4r` (odd `c`) or `4r + 1` (even `c`) at column `c`; columns 632..636 are clamped
+/// (module docs). Row by row, two columns at a time; the same values as [`capture`].
+pub(crate) fn from_sensor<const CH: usize>(data: &[u8], channel: usize) -> Vec<u8> {
+    let w = SENSOR_WIDTH as usize;
+    let stride = w * CH;
+    let mut out = vec![0u8; WORK_WIDTH * WORK_HEIGHT];
+    for (r, row) in out.chunks_exact_mut(WORK_WIDTH).enumerate() {
+        let first = &data[4 * r * stride..(4 * r + 1) * stride];
+        let second = &data[(4 * r + 1) * stride..(4 * r + 2) * stride];
+        let (head, tail) = row.split_at_mut(w);
+        for ((o, f), s) in head
+            .chunks_exact_mut(2)
+            .zip(first.chunks_exact(2 * CH))
+            .zip(second.chunks_exact(2 * CH))
+        {
+            o[0] = s[channel];
+            o[1] = f[CH + channel];
+        }
+        let (even, odd) = (head[w - 2], head[w - 1]);
+        for pair in tail.chunks_exact_mut(2) {
+            pair[0] = even;
+            pair[1] = odd;
+        }
+    }
+    out
+}
+
+/// Working image of a 316 x 208 video frame of `CH`-byte pixels whose channel `channel` is
+/// the green: each video pixel stands for its 2 x 2 sensor block, so stored row `r` is video
+/// row `2r` with every pixel doubled, and columns 632..636 repeat the row's last pixel. The
+/// same values as [`capture`] of the frame's green plane, without building that plane.
+pub(crate) fn from_video<const CH: usize>(data: &[u8], channel: usize) -> Vec<u8> {
+    let vw = (SENSOR_WIDTH / 2) as usize;
+    let stride = vw * CH;
+    let mut out = vec![0u8; WORK_WIDTH * WORK_HEIGHT];
+    for (r, row) in out.chunks_exact_mut(WORK_WIDTH).enumerate() {
+        let src = &data[2 * r * stride..(2 * r + 1) * stride];
+        let (head, tail) = row.split_at_mut(2 * vw);
+        for (o, px) in head.chunks_exact_mut(2).zip(src.chunks_exact(CH)) {
+            o[0] = px[channel];
+            o[1] = px[channel];
+        }
+        tail.fill(src[stride - CH + channel]);
+    }
+    out
 }
 
 /// Builds the working image from a green sensor plane sampled by `green(col, sensor_row)`:
-/// stored row `r`, column `c` takes sensor row `4r` (odd `c`) or `4r + 1` (even `c`).
+/// stored row `r`, column `c` takes sensor row `4r` (odd `c`) or `4r + 1` (even `c`). The
+/// plain definition of the capture, kept as the reference of [`from_sensor`] and
+/// [`from_video`].
+#[cfg(test)]
 pub(crate) fn capture(green: impl Fn(usize, usize) -> u8) -> Vec<u8> {
     let mut out = vec![0u8; WORK_WIDTH * WORK_HEIGHT];
     for r in 0..WORK_HEIGHT {
@@ -76,21 +128,56 @@ pub(crate) fn capture(green: impl Fn(usize, usize) -> u8) -> Vec<u8> {
 }
 
 /// Working image of a 316 x 208 video frame's green plane (`green[y * 316 + x]`): each video
-/// pixel stands for its 2 x 2 block of sensor pixels, then [`capture`].
+/// pixel stands for its 2 x 2 block of sensor pixels, then the capture.
 pub(crate) fn from_video_green(green: &[u8]) -> Vec<u8> {
-    let vw = (SENSOR_WIDTH / 2) as usize;
-    capture(|col, srow| green[(srow / 2) * vw + col / 2])
-}
-
-/// Working image of a 632 x 416 green plane taken as the sensor's green at every pixel.
-pub(crate) fn from_sensor_green(green: &[u8]) -> Vec<u8> {
-    let w = SENSOR_WIDTH as usize;
-    capture(|col, srow| green[srow * w + col])
+    from_video::<1>(green, 0)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    fn noise(seed: u64, n: usize) -> Vec<u8> {
+        let mut x = seed | 1;
+        (0..n)
+            .map(|_| {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                (x >> 24) as u8
+            })
+            .collect()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+        #[test]
+        fn row_wise_capture_equals_the_plain_definition(seed in any::<u64>(), channel in 0usize..4) {
+            let (w, h) = (SENSOR_WIDTH as usize, SENSOR_HEIGHT as usize);
+            let raw = noise(seed, w * h);
+            prop_assert_eq!(
+                from_sensor::<1>(&raw, 0),
+                capture(|col, srow| raw[srow * w + col])
+            );
+            let rgba = noise(seed ^ 0x5555, w * h * 4);
+            prop_assert_eq!(
+                from_sensor::<4>(&rgba, channel),
+                capture(|col, srow| rgba[(srow * w + col) * 4 + channel])
+            );
+            let (vw, vh) = (w / 2, h / 2);
+            let video = noise(seed ^ 0xaaaa, vw * vh * 4);
+            prop_assert_eq!(
+                from_video::<4>(&video, channel),
+                capture(|col, srow| video[((srow / 2) * vw + col / 2) * 4 + channel])
+            );
+            let green = &video[..vw * vh];
+            prop_assert_eq!(
+                from_video::<1>(green, 0),
+                capture(|col, srow| green[(srow / 2) * vw + col / 2])
+            );
+        }
+    }
 
     #[test]
     fn bayer_rows_and_columns_follow_the_grabber() {

@@ -73,11 +73,20 @@ pub(crate) fn scan_row(row: &[u8], s: &EdgeSettings, out: &mut Vec<Edge>) {
         return;
     }
     let n = row.len() - s.d;
+    let (near, far) = (&row[..n], &row[s.d..]);
     // 0: looking for an edge, -1: inside a falling edge, 1: inside a rising edge.
     let mut state = 0i8;
     let mut i = 0usize;
     while i < n {
-        let g = i32::from(row[i + s.d]) - i32::from(row[i]);
+        if state == 0 {
+            // Looking for an edge, a sample with |g| < T only moves on: skip whole blocks
+            // whose largest |g| stays below T (most of a row), then find the sample.
+            i = next_strong(near, far, i, s.t);
+            if i >= n {
+                break;
+            }
+        }
+        let g = i32::from(far[i]) - i32::from(near[i]);
         match state {
             0 if g <= -s.t || g >= s.t => {
                 let rising = g >= s.t;
@@ -99,6 +108,34 @@ pub(crate) fn scan_row(row: &[u8], s: &EdgeSettings, out: &mut Vec<Edge>) {
             _ => i += 1,
         }
     }
+}
+
+/// Samples compared at once when skipping a row's flat stretches.
+const BLOCK: usize = 32;
+
+/// The largest `|a[k] - b[k]|` of two blocks of [`BLOCK`] samples (vectorised).
+#[inline]
+fn block_max_diff(a: &[u8], b: &[u8]) -> u8 {
+    let a: &[u8; BLOCK] = a.try_into().expect("a block");
+    let b: &[u8; BLOCK] = b.try_into().expect("a block");
+    a.iter().zip(b).fold(0u8, |m, (x, y)| m.max(x.abs_diff(*y)))
+}
+
+/// The first `j >= i` with `|far[j] - near[j]| >= t`, or `near.len()` if there is none.
+/// `far` and `near` have the same length up to `near.len()` (`far` may be longer).
+#[inline]
+fn next_strong(near: &[u8], far: &[u8], mut i: usize, t: i32) -> usize {
+    let n = near.len();
+    while i + BLOCK <= n {
+        if i32::from(block_max_diff(&near[i..i + BLOCK], &far[i..i + BLOCK])) >= t {
+            break;
+        }
+        i += BLOCK;
+    }
+    while i < n && i32::from(near[i].abs_diff(far[i])) < t {
+        i += 1;
+    }
+    i
 }
 
 /// Marks one horizontal crossing of stored row `y` on the grid, as the firmware does
@@ -147,7 +184,6 @@ pub(crate) fn detect_with(
     // The edge that opens a line crossing: falling (getting darker) for a dark line.
     let opening_rising = s.white;
     let k = (s.d + 5) / 4;
-    let pix = img.pixels();
     // Row (+ 1) of each scanned column's latest opening edge; 0 = none.
     let mut vstate = [0usize; WORK_WIDTH / VSCAN_STEP];
     for y in 0..WORK_HEIGHT {
@@ -162,26 +198,39 @@ pub(crate) fn detect_with(
         if y < k {
             continue;
         }
-        for (v, c) in (0..WORK_WIDTH).step_by(VSCAN_STEP).enumerate() {
-            let g = i32::from(pix[y * WORK_WIDTH + c]) - i32::from(pix[(y - k) * WORK_WIDTH + c]);
-            let (opening, closing) = if s.white {
-                (g >= s.t, g <= -s.t)
-            } else {
-                (g <= -s.t, g >= s.t)
-            };
-            if opening {
-                vstate[v] = y + 1;
-            } else if closing && vstate[v] != 0 {
-                let width = ((y - (vstate[v] - 1)) * 4) as u32;
-                if s.width_ok(width) {
-                    let gy = (y - (width as usize >> 3)) >> 1;
-                    let idx = gy * GRID_WIDTH + (v >> 1);
-                    if let Some(cell) = grid.get_mut(idx) {
-                        *cell |= FLAG_V;
-                    }
-                }
-                vstate[v] = 0;
+        let (now, before) = (img.row(y), img.row(y - k));
+        // Only a column with |g| >= T changes anything: blocks of columns whose largest |g|
+        // (over every column of the block, scanned or not) stays below T are skipped.
+        let mut c0 = 0;
+        while c0 < WORK_WIDTH {
+            let c1 = (c0 + BLOCK).min(WORK_WIDTH);
+            if c1 - c0 == BLOCK && i32::from(block_max_diff(&now[c0..c1], &before[c0..c1])) < s.t {
+                c0 = c1;
+                continue;
             }
+            for c in (c0..c1).step_by(VSCAN_STEP) {
+                let v = c / VSCAN_STEP;
+                let g = i32::from(now[c]) - i32::from(before[c]);
+                let (opening, closing) = if s.white {
+                    (g >= s.t, g <= -s.t)
+                } else {
+                    (g <= -s.t, g >= s.t)
+                };
+                if opening {
+                    vstate[v] = y + 1;
+                } else if closing && vstate[v] != 0 {
+                    let width = ((y - (vstate[v] - 1)) * 4) as u32;
+                    if s.width_ok(width) {
+                        let gy = (y - (width as usize >> 3)) >> 1;
+                        let idx = gy * GRID_WIDTH + (v >> 1);
+                        if let Some(cell) = grid.get_mut(idx) {
+                            *cell |= FLAG_V;
+                        }
+                    }
+                    vstate[v] = 0;
+                }
+            }
+            c0 = c1;
         }
     }
     grid
@@ -190,6 +239,195 @@ pub(crate) fn detect_with(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    /// The plain sample-by-sample scan (the firmware's hScan as first written here), kept
+    /// as the reference of the block-skipping [`scan_row`].
+    fn scan_row_plain(row: &[u8], s: &EdgeSettings, out: &mut Vec<Edge>) {
+        out.clear();
+        if row.len() <= s.d {
+            return;
+        }
+        let n = row.len() - s.d;
+        let mut state = 0i8;
+        let mut i = 0usize;
+        while i < n {
+            let g = i32::from(row[i + s.d]) - i32::from(row[i]);
+            match state {
+                0 if g <= -s.t || g >= s.t => {
+                    let rising = g >= s.t;
+                    out.push(Edge {
+                        col: i as u16,
+                        rising,
+                    });
+                    state = if rising { 1 } else { -1 };
+                    i += EDGE_SKIP;
+                }
+                -1 if g > -s.h => {
+                    state = 0;
+                    i += 1;
+                }
+                1 if g < s.h => {
+                    state = 0;
+                    i += 1;
+                }
+                _ => i += 1,
+            }
+        }
+    }
+
+    /// Rows of flat runs with noise: steps of every size, slow ramps, single spikes.
+    fn row_strategy() -> impl Strategy<Value = Vec<u8>> {
+        (
+            prop::collection::vec((1usize..80, any::<u8>(), 0u8..12), 1..40),
+            any::<u64>(),
+        )
+            .prop_map(|(runs, seed)| {
+                let mut row = Vec::with_capacity(WORK_WIDTH);
+                let mut x = seed | 1;
+                'outer: for (len, level, noise) in runs.iter().cycle() {
+                    for _ in 0..*len {
+                        x ^= x << 13;
+                        x ^= x >> 7;
+                        x ^= x << 17;
+                        let jitter = if *noise == 0 {
+                            0
+                        } else {
+                            (x % (2 * u64::from(*noise) + 1)) as i32 - i32::from(*noise)
+                        };
+                        row.push((i32::from(*level) + jitter).clamp(0, 255) as u8);
+                        if row.len() == WORK_WIDTH {
+                            break 'outer;
+                        }
+                    }
+                }
+                row
+            })
+    }
+
+    /// The plain column-by-column detector, kept as the reference of [`detect`].
+    fn detect_plain(img: &WorkingImage, s: &EdgeSettings) -> Vec<u8> {
+        let mut grid = vec![0u8; GRID_WIDTH * GRID_HEIGHT];
+        let mut edges = Vec::new();
+        let opening_rising = s.white;
+        let k = (s.d + 5) / 4;
+        let pix = img.pixels();
+        let mut vstate = [0usize; WORK_WIDTH / VSCAN_STEP];
+        for y in 0..WORK_HEIGHT {
+            scan_row_plain(img.row(y), s, &mut edges);
+            for pair in edges.windows(2) {
+                let (a, b) = (pair[0], pair[1]);
+                if a.rising == opening_rising && b.rising != opening_rising {
+                    mark_h(&mut grid, y, a, b, s);
+                }
+            }
+            if y < k {
+                continue;
+            }
+            for (v, c) in (0..WORK_WIDTH).step_by(VSCAN_STEP).enumerate() {
+                let g =
+                    i32::from(pix[y * WORK_WIDTH + c]) - i32::from(pix[(y - k) * WORK_WIDTH + c]);
+                let (opening, closing) = if s.white {
+                    (g >= s.t, g <= -s.t)
+                } else {
+                    (g <= -s.t, g >= s.t)
+                };
+                if opening {
+                    vstate[v] = y + 1;
+                } else if closing && vstate[v] != 0 {
+                    let width = ((y - (vstate[v] - 1)) * 4) as u32;
+                    if s.width_ok(width) {
+                        let gy = (y - (width as usize >> 3)) >> 1;
+                        if let Some(cell) = grid.get_mut(gy * GRID_WIDTH + (v >> 1)) {
+                            *cell |= FLAG_V;
+                        }
+                    }
+                    vstate[v] = 0;
+                }
+            }
+        }
+        grid
+    }
+
+    /// Images of random dark and bright rectangles on a noisy floor.
+    fn image_strategy() -> impl Strategy<Value = WorkingImage> {
+        (
+            prop::collection::vec(
+                (
+                    0usize..636,
+                    0usize..104,
+                    1usize..120,
+                    1usize..40,
+                    any::<u8>(),
+                ),
+                0..12,
+            ),
+            any::<u8>(),
+            0u64..16,
+            any::<u64>(),
+        )
+            .prop_map(|(rects, floor, noise, seed)| {
+                let mut x = seed | 1;
+                let mut p = vec![floor; WORK_WIDTH * WORK_HEIGHT];
+                for (x0, y0, w, h, v) in rects {
+                    for y in y0..(y0 + h).min(WORK_HEIGHT) {
+                        p[y * WORK_WIDTH + x0..y * WORK_WIDTH + (x0 + w).min(WORK_WIDTH)].fill(v);
+                    }
+                }
+                if noise > 0 {
+                    for q in &mut p {
+                        x ^= x << 13;
+                        x ^= x >> 7;
+                        x ^= x << 17;
+                        let j = (x % (2 * noise + 1)) as i32 - noise as i32;
+                        *q = (i32::from(*q) + j).clamp(0, 255) as u8;
+                    }
+                }
+                WorkingImage::from_working_pixels(p).unwrap()
+            })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn block_skipping_detector_equals_the_plain_detector(
+            img in image_strategy(),
+            t in 0u32..120,
+            d in 1u32..12,
+            white in any::<bool>(),
+        ) {
+            let p = PixyParams {
+                edge_threshold: t,
+                edge_distance: d,
+                white_line: white,
+                ..PixyParams::default()
+            };
+            let s = EdgeSettings::new(&p);
+            prop_assert_eq!(detect(&img, &s), detect_plain(&img, &s));
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn block_skipping_scan_equals_the_plain_scan(
+            row in row_strategy(),
+            t in 0u32..120,
+            d in 1u32..40,
+            white in any::<bool>(),
+        ) {
+            let p = PixyParams {
+                edge_threshold: t,
+                edge_distance: d,
+                white_line: white,
+                ..PixyParams::default()
+            };
+            let s = EdgeSettings::new(&p);
+            let (mut fast, mut plain) = (Vec::new(), Vec::new());
+            scan_row(&row, &s, &mut fast);
+            scan_row_plain(&row, &s, &mut plain);
+            prop_assert_eq!(fast, plain);
+        }
+    }
 
     fn settings() -> EdgeSettings {
         EdgeSettings::new(&PixyParams::default())

@@ -119,13 +119,18 @@ impl WorkingImage {
     /// according to its size (see the type's documentation).
     fn captured(sw: usize, sh: usize, channels: usize, channel: usize, data: &[u8]) -> Self {
         let (vw, vh) = (FRAME_WIDTH as usize, FRAME_HEIGHT as usize);
-        let plane = |w: usize, h: usize| -> Vec<u8> {
-            (0..w * h).map(|i| data[i * channels + channel]).collect()
-        };
         let pixels = if (sw, sh) == (vw, vh) {
-            capture::from_video_green(&plane(vw, vh))
+            match channels {
+                1 => capture::from_video::<1>(data, channel),
+                3 => capture::from_video::<3>(data, channel),
+                _ => capture::from_video::<4>(data, channel),
+            }
         } else if (sw, sh) == (2 * vw, 2 * vh) {
-            capture::from_sensor_green(&plane(sw, sh))
+            match channels {
+                1 => capture::from_sensor::<1>(data, channel),
+                3 => capture::from_sensor::<3>(data, channel),
+                _ => capture::from_sensor::<4>(data, channel),
+            }
         } else {
             capture::from_video_green(&resample(sw, sh, channels, channel, data, vw, vh))
         };
