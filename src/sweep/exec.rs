@@ -1,5 +1,6 @@
 //! Running a sweep's runs: one at a time ([`run_one`], which never fails) and in parallel on a
-//! pool of at most one worker thread per run ([`run_indices`]).
+//! pool of at most one worker thread per run ([`run_indices`]). Each worker opens the GPU
+//! device once and keeps it for all its runs ([`crate::render::keep_contexts_on_this_thread`]).
 
 use std::num::NonZeroUsize;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -107,8 +108,12 @@ pub fn run_indices(
     opts: &RunOptions,
     tick: &(dyn Fn() + Sync),
 ) -> Result<Vec<RunRow>, SweepError> {
+    // Each worker sets up its GPU device once and reuses it for all its runs (a run's
+    // textures, buffers and pipelines are its own): same frames, less set-up per run.
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(workers.threads)
+        .start_handler(|_| crate::render::keep_contexts_on_this_thread())
+        .exit_handler(|_| crate::render::release_kept_contexts())
         .build()
         .map_err(|source| SweepError::Threads {
             threads: workers.threads,
