@@ -23,6 +23,45 @@ pub struct BenchArgs {
     /// Graphics adapter: auto, hardware, lavapipe or gl.
     #[arg(long)]
     pub adapter: Option<String>,
+    /// Print the figures as one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One stage of the table: name, total wall time (s) and wall time per control tick (us).
+#[derive(Debug, serde::Serialize)]
+struct StageRow {
+    stage: String,
+    total_s: f64,
+    us_per_tick: f64,
+}
+
+/// What `bench --json` prints.
+#[derive(Debug, serde::Serialize)]
+struct BenchReport {
+    scenario: String,
+    plant: String,
+    sensors: String,
+    camera: Option<serde_json::Value>,
+    adapter: Option<serde_json::Value>,
+    simulated_s: f64,
+    wall_s: f64,
+    simulated_s_per_wall_s: f64,
+    steps: u64,
+    ticks: usize,
+    stages: Vec<StageRow>,
+    peak_rss_mib: Option<f64>,
+}
+
+/// `x` with two decimals, and below 0.1 with as many as two significant digits need, so a
+/// slow rate never prints as 0: 11402.345 -> "11402.35", 3.456 -> "3.46", 0.0647 -> "0.065".
+pub fn two_significant(x: f64) -> String {
+    if !x.is_finite() || x == 0.0 {
+        return format!("{x:.2}");
+    }
+    let mag = x.abs().log10().floor() as i32;
+    let decimals = (1 - mag).max(2) as usize;
+    format!("{x:.decimals$}")
 }
 
 /// Runs the scenario in memory and prints the timings.
@@ -54,6 +93,44 @@ pub fn execute(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         let _ = std::fs::remove_dir_all(&tmp);
     }
     let sim_s = sc.duration;
+    let per_tick = |x: f64| 1e6 * x / r.summary.ticks.max(1) as f64;
+    let mut stages = vec![("physics".to_string(), r.times.physics)];
+    stages.push(("sensing".to_string(), r.times.sensing));
+    for (name, x) in &r.sensing_stages {
+        stages.push((format!("  {name}"), *x));
+    }
+    stages.push(("control (SMC)".to_string(), r.times.control));
+    if a.video {
+        stages.push(("video".to_string(), r.video_time));
+    }
+    let other = wall - r.times.physics - r.times.sensing - r.times.control - r.video_time;
+    stages.push(("other (log, setup)".to_string(), other));
+    let peak = peak_rss_kib().map(|kb| kb as f64 / 1024.0);
+    if a.json {
+        let report = BenchReport {
+            scenario: sc.display_name().to_string(),
+            plant: sc.plant.model.as_str().to_string(),
+            sensors: sc.sensors.model.as_str().to_string(),
+            camera: r.summary.camera.clone(),
+            adapter: r.summary.adapter.clone(),
+            simulated_s: sim_s,
+            wall_s: wall,
+            simulated_s_per_wall_s: sim_s / wall,
+            steps: r.summary.steps,
+            ticks: r.summary.ticks,
+            stages: stages
+                .iter()
+                .map(|(name, x)| StageRow {
+                    stage: name.trim().to_string(),
+                    total_s: *x,
+                    us_per_tick: per_tick(*x),
+                })
+                .collect(),
+            peak_rss_mib: peak,
+        };
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(ExitCode::SUCCESS);
+    }
     println!(
         "{} (plant {}, sensors {}, dt {} s, control {} Hz)",
         sc.display_name(),
@@ -66,31 +143,23 @@ pub fn execute(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         println!("adapter: {ad}");
     }
     println!(
-        "simulated {sim_s} s in {wall:.4} s wall: {:.0} simulated s per wall s",
-        sim_s / wall
+        "simulated {sim_s} s in {wall:.4} s wall: {} simulated s per wall s",
+        two_significant(sim_s / wall)
     );
     println!(
         "physics steps: {} ({:.0} steps/s)",
         r.summary.steps,
         r.summary.steps as f64 / wall
     );
-    let per_tick = |x: f64| 1e6 * x / r.summary.ticks.max(1) as f64;
     println!("{:<20} {:>10}   {:>10}", "stage", "total s", "us / tick");
-    let row = |name: &str, x: f64| println!("{name:<20} {x:>10.4}   {:>10.2}", per_tick(x));
-    row("physics", r.times.physics);
-    row("sensing", r.times.sensing);
-    for (name, x) in &r.sensing_stages {
-        row(&format!("  {name}"), *x);
+    for (name, x) in &stages {
+        println!("{name:<20} {x:>10.4}   {:>10.2}", per_tick(*x));
     }
-    row("control (SMC)", r.times.control);
     if a.video {
-        row("video", r.video_time);
         println!("video frames: {}", r.video_frames);
     }
-    let other = wall - r.times.physics - r.times.sensing - r.times.control - r.video_time;
-    row("other (log, setup)", other);
-    if let Some(kb) = peak_rss_kib() {
-        println!("peak memory (resident): {:.1} MiB", kb as f64 / 1024.0);
+    if let Some(mib) = peak {
+        println!("peak memory (resident): {mib:.1} MiB");
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -100,4 +169,18 @@ fn peak_rss_kib() -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
     line.split_whitespace().nth(1)?.parse().ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::two_significant;
+
+    #[test]
+    fn rates_keep_two_significant_digits() {
+        assert_eq!(two_significant(11402.345), "11402.35");
+        assert_eq!(two_significant(3.456), "3.46");
+        assert_eq!(two_significant(0.3), "0.30");
+        assert_eq!(two_significant(0.0647), "0.065");
+        assert_eq!(two_significant(0.00123), "0.0012");
+    }
 }

@@ -29,6 +29,7 @@ mod render_shaders;
 mod robust;
 mod scenarios;
 mod signals;
+mod speed;
 mod sweep;
 mod video_compose;
 mod video_gif;
