@@ -458,23 +458,26 @@ impl FloorSpec {
 /// One 2 x 2 box-filter step: texel (i, j) of the result averages source texels
 /// (2i..2i+1, 2j..2j+1), clamped at the edge (an odd last row or column is dropped).
 fn downsample_into(src: &RgbaImage, dst: &mut RgbaImage, rect: TexelRect) {
-    let (sw, sh) = src.dimensions();
-    for j in rect.y0..rect.y1 {
-        for i in rect.x0..rect.x1 {
-            let x0 = (2 * i).min(sw - 1);
-            let x1 = (2 * i + 1).min(sw - 1);
-            let y0 = (2 * j).min(sh - 1);
-            let y1 = (2 * j + 1).min(sh - 1);
-            let a = src.get_pixel(x0, y0).0;
-            let b = src.get_pixel(x1, y0).0;
-            let c = src.get_pixel(x0, y1).0;
-            let d = src.get_pixel(x1, y1).0;
-            let mut out = [0u8; 4];
-            for k in 0..4 {
-                let sum = u16::from(a[k]) + u16::from(b[k]) + u16::from(c[k]) + u16::from(d[k]);
-                out[k] = ((sum + 2) / 4) as u8;
+    let (sw, sh) = (src.width() as usize, src.height() as usize);
+    let dw = dst.width() as usize;
+    let pitch = sw * 4;
+    let s = src.as_raw();
+    let d: &mut [u8] = dst;
+    for j in rect.y0 as usize..rect.y1 as usize {
+        let y0 = (2 * j).min(sh - 1);
+        let y1 = (2 * j + 1).min(sh - 1);
+        let (r0, r1) = (&s[y0 * pitch..][..pitch], &s[y1 * pitch..][..pitch]);
+        let row = &mut d[(j * dw + rect.x0 as usize) * 4..(j * dw + rect.x1 as usize) * 4];
+        for (i, out) in (rect.x0 as usize..).zip(row.chunks_exact_mut(4)) {
+            let x0 = (2 * i).min(sw - 1) * 4;
+            let x1 = (2 * i + 1).min(sw - 1) * 4;
+            for (k, o) in out.iter_mut().enumerate() {
+                let sum = u16::from(r0[x0 + k])
+                    + u16::from(r0[x1 + k])
+                    + u16::from(r1[x0 + k])
+                    + u16::from(r1[x1 + k]);
+                *o = ((sum + 2) / 4) as u8;
             }
-            dst.put_pixel(i, j, Rgba(out));
         }
     }
 }
@@ -648,6 +651,34 @@ mod tests {
             .map(|p| f64::from(200 - p.0[0]) / 190.0)
             .sum::<f64>();
         assert!((ink * 1e-4 - 0.02).abs() < 2e-4, "{ink}");
+    }
+
+    #[test]
+    fn mips_follow_the_box_filter_texel_by_texel() {
+        // Odd sizes (the last row or column is dropped) and every channel.
+        let (w, h) = (37u32, 22u32);
+        let base = RgbaImage::from_fn(w, h, |x, y| {
+            let v = (x * 7919 + y * 104_729) ^ (x * y * 31);
+            Rgba([v as u8, (v >> 8) as u8, (v >> 3) as u8, (x * 13 + y) as u8])
+        });
+        let levels = build_mips(&base);
+        for k in 1..levels.len() {
+            let (src, dst) = (&levels[k - 1], &levels[k]);
+            let (sw, sh) = src.dimensions();
+            for j in 0..dst.height() {
+                for i in 0..dst.width() {
+                    let (x0, x1) = ((2 * i).min(sw - 1), (2 * i + 1).min(sw - 1));
+                    let (y0, y1) = ((2 * j).min(sh - 1), (2 * j + 1).min(sh - 1));
+                    for c in 0..4 {
+                        let sum: u16 = [(x0, y0), (x1, y0), (x0, y1), (x1, y1)]
+                            .iter()
+                            .map(|&(x, y)| u16::from(src.get_pixel(x, y).0[c]))
+                            .sum();
+                        assert_eq!(dst.get_pixel(i, j).0[c], ((sum + 2) / 4) as u8);
+                    }
+                }
+            }
+        }
     }
 
     #[test]
