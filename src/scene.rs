@@ -118,9 +118,11 @@ impl Scene {
         let faults = FaultSet::new(sc);
         let spec = FloorSpec {
             size: floor_size,
-            image: base_floor.clone(),
+            image: base_floor,
         };
         let mut renderer = Renderer::new(adapter, &spec)?;
+        // The picture moves through the floor spec and back: no second copy while uploading.
+        let base_floor = spec.image;
         renderer.set_obstacles(&crate::render::ObstacleDraw::of_scenario(sc));
         let ch = &sc.chassis;
         let robot = RobotDraw {

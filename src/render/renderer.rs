@@ -760,6 +760,9 @@ impl Renderer {
                     depth_or_array_layers: 1,
                 },
             );
+            // Submit and finish each band: its staging copy is freed then, not all at the end.
+            ctx.queue.submit(std::iter::empty());
+            let _ = ctx.device.poll(wgpu::PollType::wait_indefinitely());
             y0 = y1;
         }
     }
