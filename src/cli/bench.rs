@@ -54,7 +54,7 @@ struct BenchReport {
 }
 
 /// `x` with two decimals, and below 0.1 with as many as two significant digits need, so a
-/// slow rate never prints as 0: 11402.345 -> "11402.35", 3.456 -> "3.46", 0.0647 -> "0.065".
+/// slow rate never prints as 0: 11402.346 -> "11402.35", 3.456 -> "3.46", 0.0647 -> "0.065".
 pub fn two_significant(x: f64) -> String {
     if !x.is_finite() || x == 0.0 {
         return format!("{x:.2}");
@@ -177,7 +177,7 @@ mod tests {
 
     #[test]
     fn rates_keep_two_significant_digits() {
-        assert_eq!(two_significant(11402.345), "11402.35");
+        assert_eq!(two_significant(11402.346), "11402.35");
         assert_eq!(two_significant(3.456), "3.46");
         assert_eq!(two_significant(0.3), "0.30");
         assert_eq!(two_significant(0.0647), "0.065");
