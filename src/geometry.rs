@@ -15,6 +15,8 @@
 
 use serde::Serialize;
 
+pub mod path;
+
 /// Wraps an angle to (-pi, pi], rad.
 pub fn wrap_angle(a: f64) -> f64 {
     let two_pi = std::f64::consts::TAU;

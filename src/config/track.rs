@@ -2,12 +2,16 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::geometry::path::{PathError, PathShape, Route};
+
 /// Shape of the line path.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TrackShape {
     /// A circle of `radius` around `center`, travelled counter-clockwise.
     Circle,
+    /// Any line: SVG path data in `path` (m in {G}), followed along `route`.
+    Path,
 }
 
 /// `[track]`: the painted line.
@@ -16,12 +20,24 @@ pub enum TrackShape {
 pub struct Track {
     /// Path shape.
     pub shape: TrackShape,
-    /// Circle centre in {G}, m.
+    /// Circle centre in {G}, m (`shape = "circle"`).
     pub center: [f64; 2],
-    /// R: circle radius, m.
+    /// R: circle radius, m. With `shape = "path"` it is the radius of the controller's and
+    /// estimator's model (the SMC of eqs (14)-(19), the known-radius fit, the sensor arc of
+    /// Assumption 3), not a property of the line.
     pub radius: f64,
     /// Width of the painted band, m.
     pub line_width: f64,
+    /// `shape = "path"`: SVG path data, coordinates in m in {G} (x east, y north; an arc's
+    /// sweep flag 1 turns counter-clockwise). Several subpaths (several `M`) make forks and
+    /// crossings; all are painted.
+    pub path: String,
+    /// `shape = "path"`: the subpaths the robot follows, in order (0-based, as written in
+    /// `path`); consecutive ones must join. Empty (the default): all subpaths in order.
+    pub route: Vec<usize>,
+    /// `shape = "path"`: whether the route is a loop (its end joins its start; distance
+    /// along it wraps and laps are counted).
+    pub closed: bool,
 }
 
 impl Default for Track {
@@ -31,6 +47,108 @@ impl Default for Track {
             center: [2.0, 2.0],
             radius: 1.0,
             line_width: 0.02,
+            path: String::new(),
+            route: Vec::new(),
+            closed: true,
         }
+    }
+}
+
+impl Track {
+    /// The parsed `path` (`shape = "path"` only).
+    pub fn shape(&self) -> Option<Result<PathShape, PathError>> {
+        (self.shape == TrackShape::Path).then(|| PathShape::parse(&self.path))
+    }
+
+    /// The route the true errors are measured along: the circle as two exact half arcs
+    /// (s = 0 at its lowest point, see [`Route::circle`]) or the path's `route`.
+    pub fn route(&self) -> Result<Route, PathError> {
+        match self.shape {
+            TrackShape::Circle => Ok(Route::circle(self.center, self.radius)),
+            TrackShape::Path => {
+                Route::new(&PathShape::parse(&self.path)?, &self.route, self.closed)
+            }
+        }
+    }
+}
+
+/// Range checks of `[track]`'s path keys: the path parses (the position in the string where
+/// it does not), the route joins up.
+pub(crate) fn check_path(v: &mut super::Validator, t: &Track) {
+    if t.shape != TrackShape::Path {
+        if !t.path.is_empty() {
+            v.fail("track.path", "is only read with track.shape = \"path\"");
+        }
+        return;
+    }
+    let shape = match PathShape::parse(&t.path) {
+        Ok(s) => s,
+        Err(e) => {
+            v.fail("track.path", &e.to_string());
+            return;
+        }
+    };
+    let finite = shape.pieces().all(|p| {
+        let (lo, hi) = p.bbox();
+        lo.iter().chain(&hi).all(|x| x.is_finite() && x.abs() < 1e4)
+    });
+    if !finite {
+        v.fail(
+            "track.path",
+            "coordinates must be finite and within 10 km of the origin",
+        );
+        return;
+    }
+    if let Err(e) = Route::new(&shape, &t.route, t.closed) {
+        let key = if e.reason.contains("closed") {
+            "track.closed"
+        } else {
+            "track.route"
+        };
+        v.fail(key, &e.to_string());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::config::Scenario;
+
+    fn refusal(toml: &str) -> String {
+        let err = Scenario::parse(toml, "t.toml", &[]).unwrap_err();
+        err.to_string()
+    }
+
+    #[test]
+    fn a_path_track_parses_and_routes() {
+        let sc = Scenario::parse(
+            "[track]\nshape = \"path\"\npath = \"M 1 1 H 3 V 3 H 1 Z\"\n",
+            "t.toml",
+            &[],
+        )
+        .unwrap();
+        assert_eq!(sc.track.route().unwrap().length(), 8.0);
+    }
+
+    #[test]
+    fn bad_paths_name_the_file_key_and_position() {
+        let e = refusal("[track]\nshape = \"path\"\npath = \"M 1 1 L 3 1 X 2\"\n");
+        assert!(e.contains("t.toml"), "{e}");
+        assert!(e.contains("track.path"), "{e}");
+        assert!(e.contains("at character 13"), "{e}");
+        assert!(e.contains("M L H V C S Q T A Z"), "{e}");
+        let e =
+            refusal("[track]\nshape = \"path\"\npath = \"M 1 1 H 3 M 5 5 H 6\"\nclosed = false\n");
+        assert!(e.contains("track.route") && e.contains("must join"), "{e}");
+        let e = refusal("[track]\nshape = \"path\"\npath = \"M 1 1 H 3\"\n");
+        assert!(e.contains("track.closed"), "{e}");
+        let e = refusal(
+            "[track]\nshape = \"path\"\npath = \"M 1 1 H 3\"\nclosed = false\nroute = [1]\n",
+        );
+        assert!(
+            e.contains("track.route") && e.contains("names no subpath"),
+            "{e}"
+        );
+        let e = refusal("[track]\npath = \"M 1 1 H 3\"\n");
+        assert!(e.contains("track.path") && e.contains("shape"), "{e}");
     }
 }

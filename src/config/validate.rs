@@ -191,6 +191,7 @@ fn track(v: &mut Validator, t: &Track) {
     if t.line_width.is_finite() && t.radius.is_finite() && t.line_width >= t.radius {
         v.fail("track.line_width", "must be smaller than track.radius");
     }
+    super::track::check_path(v, t);
 }
 
 fn controller(v: &mut Validator, c: &Controller) {

@@ -1,0 +1,1045 @@
+//! Line paths of any shape: SVG path data in metres in {G}, parsed into straight pieces and
+//! exact circular arcs, and a *route* through them along which the true tracking errors are
+//! measured.
+//!
+//! - Lines (`M L H V Z`, absolute and relative) and circular arcs (`A` with rx = ry) are kept
+//!   exact, so the nearest point on them is found in closed form.
+//! - Cubic and quadratic curves (`C S Q T`) and elliptical arcs (rx != ry) are flattened into
+//!   chords within [`FLATTEN_TOLERANCE`] (0.1 mm, a tenth of a floor texel); each chord keeps the
+//!   curvature of the curve at its middle, so the local curvature stays that of the curve.
+//! - Coordinates are in {G} (x east, y north), so an arc's sweep flag 1 turns counter-clockwise
+//!   (the positive angle direction); SVG's y-down picture is mirrored.
+//!
+//! Signs: the cross-track distance is positive when the point lies to the left of the route's
+//! direction of travel; curvature is positive where the route turns left (counter-clockwise);
+//! the heading error is the route's direction at the nearest point minus the robot heading,
+//! wrapped to (-pi, pi].
+
+use serde::Serialize;
+
+use super::wrap_angle;
+
+/// Largest distance between a flattened curve and its chords, m.
+pub const FLATTEN_TOLERANCE: f64 = 1e-4;
+
+/// Largest gap between the end of one route subpath and the start of the next (or, for a
+/// closed route, between its end and its start), m.
+pub const JOIN_TOLERANCE: f64 = 1e-3;
+
+/// The path commands [`PathShape::parse`] accepts, for error messages.
+pub const ALLOWED_COMMANDS: &str = "SVG path commands M L H V C S Q T A Z (upper case absolute, \
+lower case relative) with numbers in metres in {G}, starting with M";
+
+/// One piece of a path: a straight chord or an exact circular arc.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum Piece {
+    /// The straight piece from `a` to `b` (m in {G}). `curvature` (1/m, positive turning left)
+    /// is 0 for a drawn line and the curve's own at the chord's middle for a flattened curve.
+    Line {
+        /// Start, m.
+        a: [f64; 2],
+        /// End, m.
+        b: [f64; 2],
+        /// Local curvature, 1/m.
+        curvature: f64,
+    },
+    /// The arc of the circle of `center` (m) and `radius` (m) from angle `start` (rad,
+    /// counter-clockwise from +x) over `sweep` (rad, positive counter-clockwise).
+    Arc {
+        /// Centre, m.
+        center: [f64; 2],
+        /// Radius, m.
+        radius: f64,
+        /// Start angle, rad.
+        start: f64,
+        /// Signed sweep, rad.
+        sweep: f64,
+    },
+}
+
+/// The point of a piece nearest a query point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PieceNearest {
+    /// Distance along the piece, m.
+    u: f64,
+    /// The nearest point, m.
+    point: [f64; 2],
+    /// Direction of travel there, rad.
+    heading: f64,
+    /// Curvature there, 1/m.
+    curvature: f64,
+    /// Distance from the query point, m.
+    distance: f64,
+}
+
+impl Piece {
+    /// Length, m.
+    pub fn length(&self) -> f64 {
+        match *self {
+            Piece::Line { a, b, .. } => (b[0] - a[0]).hypot(b[1] - a[1]),
+            Piece::Arc { radius, sweep, .. } => radius * sweep.abs(),
+        }
+    }
+
+    /// Start point, m.
+    pub fn start(&self) -> [f64; 2] {
+        self.at(0.0).0
+    }
+
+    /// End point, m.
+    pub fn end(&self) -> [f64; 2] {
+        match *self {
+            Piece::Line { b, .. } => b,
+            Piece::Arc { .. } => self.at(self.length()).0,
+        }
+    }
+
+    /// Point (m), direction of travel (rad) and curvature (1/m) at `u` m from the start
+    /// (clamped to the piece).
+    pub fn at(&self, u: f64) -> ([f64; 2], f64, f64) {
+        match *self {
+            Piece::Line { a, b, curvature } => {
+                let len = self.length();
+                let t = if len > 0.0 {
+                    (u / len).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+                (p, (b[1] - a[1]).atan2(b[0] - a[0]), curvature)
+            }
+            Piece::Arc {
+                center,
+                radius,
+                start,
+                sweep,
+            } => {
+                let f = if sweep >= 0.0 { 1.0 } else { -1.0 };
+                let ang = start + f * (u / radius).clamp(0.0, sweep.abs());
+                let p = [
+                    center[0] + radius * ang.cos(),
+                    center[1] + radius * ang.sin(),
+                ];
+                (
+                    p,
+                    wrap_angle(ang + f * std::f64::consts::FRAC_PI_2),
+                    f / radius,
+                )
+            }
+        }
+    }
+
+    /// Box holding the piece, m (min, max).
+    pub fn bbox(&self) -> ([f64; 2], [f64; 2]) {
+        match *self {
+            Piece::Line { a, b, .. } => (
+                [a[0].min(b[0]), a[1].min(b[1])],
+                [a[0].max(b[0]), a[1].max(b[1])],
+            ),
+            Piece::Arc { center, radius, .. } => (
+                [center[0] - radius, center[1] - radius],
+                [center[0] + radius, center[1] + radius],
+            ),
+        }
+    }
+
+    /// Distance from `p` to the piece, m.
+    pub fn distance(&self, p: [f64; 2]) -> f64 {
+        self.nearest(p).distance
+    }
+
+    fn nearest(&self, p: [f64; 2]) -> PieceNearest {
+        match *self {
+            Piece::Line { a, b, curvature } => {
+                let d = [b[0] - a[0], b[1] - a[1]];
+                let len2 = d[0] * d[0] + d[1] * d[1];
+                let t = if len2 > 0.0 {
+                    (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let q = [a[0] + t * d[0], a[1] + t * d[1]];
+                PieceNearest {
+                    u: t * len2.sqrt(),
+                    point: q,
+                    heading: d[1].atan2(d[0]),
+                    curvature,
+                    distance: (p[0] - q[0]).hypot(p[1] - q[1]),
+                }
+            }
+            Piece::Arc {
+                center,
+                radius,
+                start,
+                sweep,
+            } => {
+                use std::f64::consts::TAU;
+                let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
+                let f = if sweep >= 0.0 { 1.0 } else { -1.0 };
+                // Angle of p measured from the start in the direction of travel, [0, 2 pi).
+                let phi = if dx == 0.0 && dy == 0.0 {
+                    0.0
+                } else {
+                    (f * (dy.atan2(dx) - start)).rem_euclid(TAU)
+                };
+                let span = sweep.abs();
+                let r = dx.hypot(dy);
+                if phi <= span {
+                    let (_, heading, curvature) = self.at(phi * radius);
+                    let ang = start + f * phi;
+                    let point = if r > 0.0 {
+                        [center[0] + radius * dx / r, center[1] + radius * dy / r]
+                    } else {
+                        [
+                            center[0] + radius * ang.cos(),
+                            center[1] + radius * ang.sin(),
+                        ]
+                    };
+                    PieceNearest {
+                        u: phi * radius,
+                        point,
+                        heading,
+                        curvature,
+                        distance: (r - radius).abs(),
+                    }
+                } else {
+                    // Outside the arc's angles: the nearer end.
+                    let len = self.length();
+                    let (p0, h0, k0) = self.at(0.0);
+                    let (p1, h1, k1) = self.at(len);
+                    let d0 = (p[0] - p0[0]).hypot(p[1] - p0[1]);
+                    let d1 = (p[0] - p1[0]).hypot(p[1] - p1[1]);
+                    if d0 <= d1 {
+                        PieceNearest {
+                            u: 0.0,
+                            point: p0,
+                            heading: h0,
+                            curvature: k0,
+                            distance: d0,
+                        }
+                    } else {
+                        PieceNearest {
+                            u: len,
+                            point: p1,
+                            heading: h1,
+                            curvature: k1,
+                            distance: d1,
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Why a path string or route was refused: `position` is the 1-based character position in
+/// the path string where the problem is (0 where it is not about one place in the string).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}{reason}", if *position > 0 { format!("at character {position}: ") } else { String::new() })]
+pub struct PathError {
+    /// 1-based character position in the path string, 0 for the whole path or the route.
+    pub position: usize,
+    /// What is wrong.
+    pub reason: String,
+}
+
+impl PathError {
+    fn at(position: usize, reason: impl Into<String>) -> Self {
+        Self {
+            position,
+            reason: reason.into(),
+        }
+    }
+}
+
+/// One subpath: the pieces from one `M` to the next.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Subpath {
+    /// Pieces in order of travel.
+    pub pieces: Vec<Piece>,
+    /// Whether it ended with `Z`.
+    pub closed: bool,
+}
+
+impl Subpath {
+    /// Length, m.
+    pub fn length(&self) -> f64 {
+        self.pieces.iter().map(Piece::length).sum()
+    }
+}
+
+/// A parsed path: its subpaths in the order written.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PathShape {
+    /// Subpaths, each starting at an `M`.
+    pub subpaths: Vec<Subpath>,
+}
+
+fn pt(p: kurbo::Point) -> [f64; 2] {
+    [p.x, p.y]
+}
+
+/// Flattens one curve element starting at `from` into chords that keep the curve's
+/// curvature at their middles.
+fn flatten_curve(curve: kurbo::CubicBez, out: &mut Vec<Piece>) {
+    use kurbo::{ParamCurve, ParamCurveArclen, ParamCurveCurvature};
+    // Chord count from the flattening tolerance: the sagitta of a chord of length c on a
+    // curve of curvature k is about k c^2 / 8.
+    let n_samples = 64;
+    let mut kmax: f64 = 0.0;
+    for i in 0..=n_samples {
+        let t = f64::from(i) / f64::from(n_samples);
+        let k = -curve.curvature(t);
+        if k.is_finite() {
+            kmax = kmax.max(k.abs());
+        }
+    }
+    let len = curve.arclen(1e-9);
+    let chord = if kmax > 0.0 {
+        (8.0 * FLATTEN_TOLERANCE / kmax).sqrt()
+    } else {
+        len.max(1e-9)
+    };
+    let n = ((len / chord).ceil() as usize).clamp(1, 100_000);
+    let mut prev = curve.start();
+    for i in 1..=n {
+        let t = i as f64 / n as f64;
+        let p = curve.eval(t);
+        // kurbo's sign is the opposite of ours (positive turning left).
+        let k = -curve.curvature((i as f64 - 0.5) / n as f64);
+        if (p - prev).hypot() > 0.0 {
+            out.push(Piece::Line {
+                a: pt(prev),
+                b: pt(p),
+                curvature: if k.is_finite() { k } else { 0.0 },
+            });
+        }
+        prev = p;
+    }
+}
+
+fn svg_error(e: &svgtypes::Error, text: &str) -> PathError {
+    use svgtypes::Error as E;
+    let end = text.chars().count() + 1;
+    match e {
+        E::UnexpectedEndOfStream => PathError::at(end, "the path ends in the middle of a command"),
+        E::UnexpectedData(p) => {
+            PathError::at(*p, format!("unexpected text; allowed: {ALLOWED_COMMANDS}"))
+        }
+        E::InvalidNumber(p) => PathError::at(*p, "expected a number"),
+        E::InvalidChar(_, p) | E::InvalidString(_, p) => PathError::at(
+            *p,
+            format!("unexpected character; allowed: {ALLOWED_COMMANDS}"),
+        ),
+        other => PathError::at(0, format!("{other}; allowed: {ALLOWED_COMMANDS}")),
+    }
+}
+
+/// 1-based character positions of the command letters of `text`, in order (the segment
+/// parser reports no position for a command it accepted, so the geometry checks use these).
+fn command_positions(text: &str) -> Vec<usize> {
+    text.chars()
+        .enumerate()
+        .filter(|(_, c)| "MmLlHhVvCcSsQqTtAaZz".contains(*c))
+        .map(|(i, _)| i + 1)
+        .collect()
+}
+
+impl PathShape {
+    /// Parses SVG path data (coordinates in metres in {G}); see the module docs for what is
+    /// kept exact and what is flattened.
+    pub fn parse(text: &str) -> Result<Self, PathError> {
+        use svgtypes::PathSegment as S;
+        let cmds = command_positions(text);
+        let mut subpaths: Vec<Subpath> = Vec::new();
+        let mut cur: Option<Subpath> = None;
+        let mut pos = kurbo::Point::ZERO;
+        let mut start = kurbo::Point::ZERO;
+        // The last control point of a cubic / quadratic, for S and T.
+        let mut last_cubic: Option<kurbo::Point> = None;
+        let mut last_quad: Option<kurbo::Point> = None;
+        let mut count = 0usize;
+        for seg in svgtypes::PathParser::from(text) {
+            let seg = seg.map_err(|e| svg_error(&e, text))?;
+            let here = cmds.get(count).copied().unwrap_or(0);
+            count += 1;
+            let rel = |abs: bool, x: f64, y: f64, from: kurbo::Point| {
+                if abs {
+                    kurbo::Point::new(x, y)
+                } else {
+                    kurbo::Point::new(from.x + x, from.y + y)
+                }
+            };
+            let check = |p: kurbo::Point| -> Result<(), PathError> {
+                if p.x.is_finite() && p.y.is_finite() {
+                    Ok(())
+                } else {
+                    Err(PathError::at(here, "coordinates must be finite numbers"))
+                }
+            };
+            let mut pieces = Vec::new();
+            let (mut next_cubic, mut next_quad) = (None, None);
+            match seg {
+                S::MoveTo { abs, x, y } => {
+                    let p = rel(abs, x, y, pos);
+                    check(p)?;
+                    if let Some(s) = cur.take() {
+                        if !s.pieces.is_empty() {
+                            subpaths.push(s);
+                        }
+                    }
+                    cur = Some(Subpath {
+                        pieces: Vec::new(),
+                        closed: false,
+                    });
+                    pos = p;
+                    start = p;
+                    last_cubic = None;
+                    last_quad = None;
+                    continue;
+                }
+                S::LineTo { abs, x, y } => {
+                    let p = rel(abs, x, y, pos);
+                    check(p)?;
+                    push_line(&mut pieces, pos, p);
+                    pos = p;
+                }
+                S::HorizontalLineTo { abs, x } => {
+                    let p = kurbo::Point::new(if abs { x } else { pos.x + x }, pos.y);
+                    check(p)?;
+                    push_line(&mut pieces, pos, p);
+                    pos = p;
+                }
+                S::VerticalLineTo { abs, y } => {
+                    let p = kurbo::Point::new(pos.x, if abs { y } else { pos.y + y });
+                    check(p)?;
+                    push_line(&mut pieces, pos, p);
+                    pos = p;
+                }
+                S::CurveTo {
+                    abs,
+                    x1,
+                    y1,
+                    x2,
+                    y2,
+                    x,
+                    y,
+                } => {
+                    let (c1, c2, p) = (
+                        rel(abs, x1, y1, pos),
+                        rel(abs, x2, y2, pos),
+                        rel(abs, x, y, pos),
+                    );
+                    for q in [c1, c2, p] {
+                        check(q)?;
+                    }
+                    flatten_curve(kurbo::CubicBez::new(pos, c1, c2, p), &mut pieces);
+                    next_cubic = Some(c2);
+                    pos = p;
+                }
+                S::SmoothCurveTo { abs, x2, y2, x, y } => {
+                    let c1 = last_cubic.map_or(pos, |c| pos + (pos - c));
+                    let (c2, p) = (rel(abs, x2, y2, pos), rel(abs, x, y, pos));
+                    for q in [c2, p] {
+                        check(q)?;
+                    }
+                    flatten_curve(kurbo::CubicBez::new(pos, c1, c2, p), &mut pieces);
+                    next_cubic = Some(c2);
+                    pos = p;
+                }
+                S::Quadratic { abs, x1, y1, x, y } => {
+                    let (c, p) = (rel(abs, x1, y1, pos), rel(abs, x, y, pos));
+                    for q in [c, p] {
+                        check(q)?;
+                    }
+                    flatten_curve(kurbo::QuadBez::new(pos, c, p).raise(), &mut pieces);
+                    next_quad = Some(c);
+                    pos = p;
+                }
+                S::SmoothQuadratic { abs, x, y } => {
+                    let c = last_quad.map_or(pos, |c| pos + (pos - c));
+                    let p = rel(abs, x, y, pos);
+                    check(p)?;
+                    flatten_curve(kurbo::QuadBez::new(pos, c, p).raise(), &mut pieces);
+                    next_quad = Some(c);
+                    pos = p;
+                }
+                S::EllipticalArc {
+                    abs,
+                    rx,
+                    ry,
+                    x_axis_rotation,
+                    large_arc,
+                    sweep,
+                    x,
+                    y,
+                } => {
+                    let p = rel(abs, x, y, pos);
+                    check(p)?;
+                    if !(rx.is_finite() && ry.is_finite() && x_axis_rotation.is_finite()) {
+                        return Err(PathError::at(here, "arc radii must be finite numbers"));
+                    }
+                    arc_pieces(
+                        pos,
+                        p,
+                        rx,
+                        ry,
+                        x_axis_rotation,
+                        large_arc,
+                        sweep,
+                        &mut pieces,
+                    );
+                    pos = p;
+                }
+                S::ClosePath { .. } => {
+                    push_line(&mut pieces, pos, start);
+                    pos = start;
+                    if let Some(s) = cur.as_mut() {
+                        s.pieces.append(&mut pieces);
+                        s.closed = true;
+                    }
+                    last_cubic = None;
+                    last_quad = None;
+                    continue;
+                }
+            }
+            last_cubic = next_cubic;
+            last_quad = next_quad;
+            match cur.as_mut() {
+                Some(s) => s.pieces.append(&mut pieces),
+                None => return Err(PathError::at(here, "the path must start with M")),
+            }
+        }
+        if let Some(s) = cur.take() {
+            if !s.pieces.is_empty() {
+                subpaths.push(s);
+            }
+        }
+        if subpaths.is_empty() {
+            return Err(PathError::at(
+                0,
+                format!("the path draws nothing; allowed: {ALLOWED_COMMANDS}"),
+            ));
+        }
+        Ok(Self { subpaths })
+    }
+
+    /// Every piece of every subpath (what is painted).
+    pub fn pieces(&self) -> impl Iterator<Item = &Piece> {
+        self.subpaths.iter().flat_map(|s| s.pieces.iter())
+    }
+}
+
+fn push_line(out: &mut Vec<Piece>, a: kurbo::Point, b: kurbo::Point) {
+    if (b - a).hypot() > 0.0 {
+        out.push(Piece::Line {
+            a: pt(a),
+            b: pt(b),
+            curvature: 0.0,
+        });
+    }
+}
+
+/// An SVG arc from `from` to `to`: exact for a circle (rx = ry after SVG's radius scale-up),
+/// flattened for an ellipse, a straight line for zero radii (as SVG says).
+#[allow(clippy::too_many_arguments)]
+fn arc_pieces(
+    from: kurbo::Point,
+    to: kurbo::Point,
+    rx: f64,
+    ry: f64,
+    x_rotation_deg: f64,
+    large_arc: bool,
+    sweep: bool,
+    out: &mut Vec<Piece>,
+) {
+    let svg = kurbo::SvgArc {
+        from,
+        to,
+        radii: kurbo::Vec2::new(rx.abs(), ry.abs()),
+        x_rotation: x_rotation_deg.to_radians(),
+        large_arc,
+        sweep,
+    };
+    if (to - from).hypot() == 0.0 {
+        return;
+    }
+    let Some(arc) = kurbo::Arc::from_svg_arc(&svg) else {
+        push_line(out, from, to);
+        return;
+    };
+    let (a, b) = (arc.radii.x, arc.radii.y);
+    if (a - b).abs() <= 1e-12 * a.max(b) {
+        let c = arc.center;
+        out.push(Piece::Arc {
+            center: pt(c),
+            radius: a,
+            start: (from.y - c.y).atan2(from.x - c.x),
+            sweep: arc.sweep_angle,
+        });
+    } else {
+        let mut prev = from;
+        for el in arc.append_iter(FLATTEN_TOLERANCE * 0.1) {
+            if let kurbo::PathEl::CurveTo(c1, c2, p) = el {
+                flatten_curve(kurbo::CubicBez::new(prev, c1, c2, p), out);
+                prev = p;
+            }
+        }
+    }
+}
+
+/// The point of a route nearest a query point, and the errors there.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Nearest {
+    /// Distance along the route from its start, m (in [0, length)).
+    pub s: f64,
+    /// The nearest point, m in {G}.
+    pub point: [f64; 2],
+    /// Direction of travel there, rad in {G}.
+    pub heading: f64,
+    /// Signed distance of the query point from the route, m, positive to the left.
+    pub cross_track: f64,
+    /// Local curvature, 1/m (positive turning left).
+    pub curvature: f64,
+}
+
+/// The route: the subpaths a robot follows, in order, as one chain of pieces with the
+/// distance along it. Where a path forks, the route picks the branch; where it crosses
+/// itself, [`Route::nearest_near`] keeps to the branch near the last position.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Route {
+    pieces: Vec<Piece>,
+    /// Distance along the route at the start of each piece, m.
+    starts: Vec<f64>,
+    length: f64,
+    closed: bool,
+}
+
+impl Route {
+    /// The route through `shape`'s subpaths `order` (0-based; empty = all, in the order
+    /// written). Consecutive subpaths must join within [`JOIN_TOLERANCE`], and a `closed`
+    /// route's end must come back to its start.
+    pub fn new(shape: &PathShape, order: &[usize], closed: bool) -> Result<Self, PathError> {
+        let all: Vec<usize> = (0..shape.subpaths.len()).collect();
+        let order = if order.is_empty() { &all[..] } else { order };
+        let mut pieces: Vec<Piece> = Vec::new();
+        for (k, &i) in order.iter().enumerate() {
+            let Some(sub) = shape.subpaths.get(i) else {
+                return Err(PathError::at(
+                    0,
+                    format!(
+                        "route[{k}] = {i} names no subpath: the path has {} (0-based indices)",
+                        shape.subpaths.len()
+                    ),
+                ));
+            };
+            if let (Some(last), Some(first)) = (pieces.last(), sub.pieces.first()) {
+                let (e, s) = (last.end(), first.start());
+                let gap = (e[0] - s[0]).hypot(e[1] - s[1]);
+                if gap > JOIN_TOLERANCE {
+                    return Err(PathError::at(
+                        0,
+                        format!(
+                            "route[{k}]: subpath {i} starts at ({}, {}), {gap:.4} m from where the \
+                             route got to ({}, {}); consecutive subpaths must join",
+                            s[0], s[1], e[0], e[1]
+                        ),
+                    ));
+                }
+            }
+            pieces.extend_from_slice(&sub.pieces);
+        }
+        if closed {
+            let (s, e) = (pieces[0].start(), pieces[pieces.len() - 1].end());
+            let gap = (e[0] - s[0]).hypot(e[1] - s[1]);
+            if gap > JOIN_TOLERANCE {
+                return Err(PathError::at(
+                    0,
+                    format!(
+                        "a closed route must end where it starts: it ends {gap:.4} m away \
+                         (set closed = false for an open route)"
+                    ),
+                ));
+            }
+        }
+        Ok(Self::from_pieces(pieces, closed))
+    }
+
+    fn from_pieces(pieces: Vec<Piece>, closed: bool) -> Self {
+        let mut starts = Vec::with_capacity(pieces.len());
+        let mut s = 0.0;
+        for p in &pieces {
+            starts.push(s);
+            s += p.length();
+        }
+        Self {
+            pieces,
+            starts,
+            length: s,
+            closed,
+        }
+    }
+
+    /// The circle of `center` (m) and `radius` (m) as a route: two exact half arcs,
+    /// counter-clockwise from its lowest point (centre - (0, R)), where s = 0.
+    pub fn circle(center: [f64; 2], radius: f64) -> Self {
+        let half = |start: f64| Piece::Arc {
+            center,
+            radius,
+            start,
+            sweep: std::f64::consts::PI,
+        };
+        Self::from_pieces(
+            vec![
+                half(-std::f64::consts::FRAC_PI_2),
+                half(std::f64::consts::FRAC_PI_2),
+            ],
+            true,
+        )
+    }
+
+    /// Length, m.
+    pub fn length(&self) -> f64 {
+        self.length
+    }
+
+    /// Whether the route is a loop (s wraps at its length).
+    pub fn closed(&self) -> bool {
+        self.closed
+    }
+
+    /// The pieces in order of travel.
+    pub fn pieces(&self) -> &[Piece] {
+        &self.pieces
+    }
+
+    /// Point (m), direction of travel (rad) and curvature (1/m) at `s` m along the route
+    /// (wrapped for a closed route, clamped for an open one).
+    pub fn at(&self, s: f64) -> ([f64; 2], f64, f64) {
+        let s = self.wrap(s);
+        let i = self.starts.partition_point(|&x| x <= s).saturating_sub(1);
+        self.pieces[i].at(s - self.starts[i])
+    }
+
+    fn wrap(&self, s: f64) -> f64 {
+        if self.closed && self.length > 0.0 {
+            s.rem_euclid(self.length)
+        } else {
+            s.clamp(0.0, self.length)
+        }
+    }
+
+    fn result(&self, i: usize, n: PieceNearest, p: [f64; 2]) -> Nearest {
+        let (sn, cs) = n.heading.sin_cos();
+        let cross = cs * (p[1] - n.point[1]) - sn * (p[0] - n.point[0]);
+        let mut s = self.starts[i] + n.u;
+        if self.closed && s >= self.length {
+            s -= self.length;
+        }
+        Nearest {
+            s,
+            point: n.point,
+            heading: n.heading,
+            cross_track: cross,
+            curvature: n.curvature,
+        }
+    }
+
+    /// The nearest point of the whole route to `p` (m in {G}); at equal distances the
+    /// earlier piece wins.
+    pub fn nearest(&self, p: [f64; 2]) -> Nearest {
+        let mut best = (0, self.pieces[0].nearest(p));
+        for (i, piece) in self.pieces.iter().enumerate().skip(1) {
+            let n = piece.nearest(p);
+            if n.distance < best.1.distance {
+                best = (i, n);
+            }
+        }
+        self.result(best.0, best.1, p)
+    }
+
+    /// The nearest point to `p` among the pieces within `window` m of route distance
+    /// `s_hint` (both ways, wrapping on a closed route): a robot at a crossing keeps to its
+    /// own branch. Falls back to [`Route::nearest`] when no piece is in the window.
+    pub fn nearest_near(&self, p: [f64; 2], s_hint: f64, window: f64) -> Nearest {
+        let l = self.length;
+        let mut best: Option<(usize, PieceNearest)> = None;
+        for (i, piece) in self.pieces.iter().enumerate() {
+            let (a, b) = (self.starts[i], self.starts[i] + piece.length());
+            // Route distance from s_hint to the piece's interval.
+            let gap = |h: f64| {
+                if h < a {
+                    a - h
+                } else if h > b {
+                    h - b
+                } else {
+                    0.0
+                }
+            };
+            let g = if self.closed {
+                gap(s_hint).min(gap(s_hint + l)).min(gap(s_hint - l))
+            } else {
+                gap(s_hint)
+            };
+            if g > window {
+                continue;
+            }
+            let n = piece.nearest(p);
+            if best.is_none_or(|(_, b)| n.distance < b.distance) {
+                best = Some((i, n));
+            }
+        }
+        match best {
+            Some((i, n)) => self.result(i, n, p),
+            None => self.nearest(p),
+        }
+    }
+}
+
+/// Follows a robot along a route: the nearest point near the last one (see
+/// [`Route::nearest_near`]), and the progress along the route with whole laps counted.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RouteTracker {
+    last: Option<Nearest>,
+    /// Route distance travelled since the first point, m (negative when going backwards).
+    progress: f64,
+}
+
+/// How far along the route (m, both ways) [`RouteTracker`] looks from its last point.
+pub const TRACK_WINDOW: f64 = 0.5;
+
+impl Default for RouteTracker {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl RouteTracker {
+    /// A tracker that has seen no point yet (its first point is found on the whole route).
+    pub fn new() -> Self {
+        Self {
+            last: None,
+            progress: 0.0,
+        }
+    }
+
+    /// The nearest point of `route` to `p` near the last one, and the progress updated.
+    pub fn update(&mut self, route: &Route, p: [f64; 2]) -> Nearest {
+        let n = match self.last {
+            None => route.nearest(p),
+            Some(prev) => route.nearest_near(p, prev.s, TRACK_WINDOW),
+        };
+        if let Some(prev) = self.last {
+            let mut ds = n.s - prev.s;
+            if route.closed() {
+                let l = route.length();
+                if ds > 0.5 * l {
+                    ds -= l;
+                } else if ds < -0.5 * l {
+                    ds += l;
+                }
+            }
+            self.progress += ds;
+        }
+        self.last = Some(n);
+        n
+    }
+
+    /// Route distance travelled since the first point, m.
+    pub fn progress(&self) -> f64 {
+        self.progress
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::{FRAC_PI_2, PI};
+
+    fn shape(d: &str) -> PathShape {
+        PathShape::parse(d).unwrap()
+    }
+
+    fn close(a: f64, b: f64, tol: f64) -> bool {
+        (a - b).abs() <= tol
+    }
+
+    #[test]
+    fn lines_absolute_and_relative() {
+        let s = shape("M 1 1 L 3 1 l 0 2 H 1 v -2");
+        assert_eq!(s.subpaths.len(), 1);
+        let p = &s.subpaths[0].pieces;
+        assert_eq!(p.len(), 4);
+        assert_eq!(p[1].start(), [3.0, 1.0]);
+        assert_eq!(p[1].end(), [3.0, 3.0]);
+        assert_eq!(p[2].end(), [1.0, 3.0]);
+        assert_eq!(p[3].end(), [1.0, 1.0]);
+        assert_eq!(s.subpaths[0].length(), 8.0);
+        // Relative moves and implicit line-tos after a move.
+        let s = shape("m 1 1 2 0 m 0 1 h 1 z");
+        assert_eq!(s.subpaths.len(), 2);
+        assert_eq!(s.subpaths[0].pieces[0].end(), [3.0, 1.0]);
+        assert_eq!(s.subpaths[1].pieces[0].start(), [3.0, 2.0]);
+        assert!(s.subpaths[1].closed);
+        assert_eq!(s.subpaths[1].length(), 2.0);
+    }
+
+    #[test]
+    fn arcs_are_exact_and_turn_the_right_way() {
+        // Sweep 1 is counter-clockwise in {G}: from (3, 1) to (3, 3) around (3, 2) via x = 4.
+        let s = shape("M 3 1 A 1 1 0 0 1 3 3");
+        let Piece::Arc {
+            center,
+            radius,
+            sweep,
+            ..
+        } = s.subpaths[0].pieces[0]
+        else {
+            panic!("an arc");
+        };
+        assert!(close(center[0], 3.0, 1e-12) && close(center[1], 2.0, 1e-12));
+        assert!(close(radius, 1.0, 1e-12) && close(sweep, PI, 1e-12));
+        assert!(close(s.subpaths[0].length(), PI, 1e-12));
+        let (mid, heading, k) = s.subpaths[0].pieces[0].at(FRAC_PI_2);
+        assert!(close(mid[0], 4.0, 1e-12) && close(mid[1], 2.0, 1e-12));
+        assert!(close(heading, FRAC_PI_2, 1e-12) && close(k, 1.0, 1e-12));
+        // Sweep 0 turns right: curvature negative, the arc passes x = 2.
+        let s = shape("M 3 1 a 1 1 0 0 0 0 2");
+        let (mid, heading, k) = s.subpaths[0].pieces[0].at(FRAC_PI_2);
+        assert!(close(mid[0], 2.0, 1e-12), "{mid:?}");
+        assert!(close(heading, FRAC_PI_2, 1e-12) && close(k, -1.0, 1e-12));
+        // A zero radius is a straight line, as SVG says.
+        let s = shape("M 0 0 A 0 0 0 0 1 1 0");
+        assert!(matches!(s.subpaths[0].pieces[0], Piece::Line { .. }));
+        // An elliptical arc is flattened; its length is the quarter ellipse's.
+        let s = shape("M 2 0 A 2 1 0 0 1 0 1");
+        assert!(s.subpaths[0].pieces.len() > 10);
+        // Quarter of an ellipse with semi-axes 2, 1: 2.422112055 m (the chords are shorter
+        // than the curve by a few 1e-5 m at the 0.1 mm tolerance).
+        assert!(
+            close(s.subpaths[0].length(), 2.422_112_055, 1e-4),
+            "{}",
+            s.subpaths[0].length()
+        );
+    }
+
+    #[test]
+    fn curves_flatten_within_tolerance_and_keep_curvature() {
+        // A cubic approximating a quarter circle of radius 1 (k = 0.5523).
+        let k = 0.552_284_749_8;
+        let s = shape(&format!("M 1 0 C 1 {k} {k} 1 0 1"));
+        let pieces = &s.subpaths[0].pieces;
+        assert!(pieces.len() > 20);
+        for p in pieces {
+            let m = p.at(0.5 * p.length()).0;
+            // Within the curve's own 2.7e-4 deviation from the circle plus the tolerance.
+            assert!(((m[0]).hypot(m[1]) - 1.0).abs() < 3e-4 + FLATTEN_TOLERANCE);
+            let Piece::Line { curvature, .. } = p else {
+                panic!("chords");
+            };
+            assert!((curvature - 1.0).abs() < 0.05, "{curvature}");
+        }
+        assert!(close(s.subpaths[0].length(), FRAC_PI_2, 1e-3));
+        // Smooth cubic, quadratic and smooth quadratic reach their end points.
+        let s = shape("M 0 0 C 0 1 1 1 1 0 S 2 -1 2 0 Q 2.5 1 3 0 T 4 0");
+        let last = s.subpaths[0].pieces.last().unwrap().end();
+        assert!(close(last[0], 4.0, 1e-12) && close(last[1], 0.0, 1e-12));
+        // The smooth cubic mirrors the control point: it dips below y = 0 (a right turn).
+        let dips = s.subpaths[0]
+            .pieces
+            .iter()
+            .any(|p| p.start()[0] > 1.2 && p.start()[0] < 1.8 && p.start()[1] < -0.3);
+        assert!(dips);
+        // The smooth quadratic mirrors too: it goes below y = 0 after x = 3.
+        let below = s.subpaths[0]
+            .pieces
+            .iter()
+            .any(|p| p.start()[0] > 3.3 && p.start()[1] < -0.2);
+        assert!(below);
+    }
+
+    #[test]
+    fn bad_paths_name_the_position() {
+        let e = PathShape::parse("M 1 1 L 3 1 X 2 2").unwrap_err();
+        assert_eq!(e.position, 13, "{e}");
+        assert!(e.to_string().starts_with("at character 13: "), "{e}");
+        assert!(e.to_string().contains("M L H V C S Q T A Z"), "{e}");
+        let e = PathShape::parse("M 1 1 L 3").unwrap_err();
+        assert!(e.position >= 10, "{e}");
+        let e = PathShape::parse("L 1 1").unwrap_err();
+        assert_eq!(e.position, 1, "{e}");
+        let e = PathShape::parse("M 1 1 A 1 1 0 2 1 3 3").unwrap_err();
+        assert!(e.position > 0, "{e}");
+        assert!(PathShape::parse("").is_err());
+        assert!(PathShape::parse("M 1 1").is_err());
+    }
+
+    #[test]
+    fn nearest_point_arc_length_and_signs() {
+        // The square 1..3 x 1..3, counter-clockwise.
+        let r = Route::new(&shape("M 1 1 H 3 V 3 H 1 Z"), &[], true).unwrap();
+        assert_eq!(r.length(), 8.0);
+        // Inside (left of travel) the bottom side, 0.25 m above it at x = 1.5.
+        let n = r.nearest([1.5, 1.25]);
+        assert!(close(n.s, 0.5, 1e-15) && close(n.cross_track, 0.25, 1e-15));
+        assert_eq!(n.point, [1.5, 1.0]);
+        assert_eq!(n.heading, 0.0);
+        // Outside the right side: negative (right of travel), s = 2 + 0.5.
+        let n = r.nearest([3.5, 1.5]);
+        assert!(close(n.s, 2.5, 1e-15) && close(n.cross_track, -0.5, 1e-15));
+        assert!(close(n.heading, FRAC_PI_2, 1e-15));
+        // at() is the inverse along the route, wrapping.
+        let (p, h, _) = r.at(8.0 + 4.5);
+        assert_eq!(p, [2.5, 3.0]);
+        assert!(close(h, PI, 1e-15));
+        // Stadium: the nearest point on its right half circle.
+        let d = "M 1 1 L 3 1 A 1 1 0 0 1 3 3 L 1 3 A 1 1 0 0 1 1 1 Z";
+        let r = Route::new(&shape(d), &[], true).unwrap();
+        assert!(close(r.length(), 4.0 + 2.0 * PI, 1e-12));
+        let n = r.nearest([3.0 + 0.8 * 0.5f64.sqrt(), 2.0 + 0.8 * 0.5f64.sqrt()]);
+        assert!(close(n.s, 2.0 + 0.75 * PI, 1e-12));
+        assert!(close(n.cross_track, 0.2, 1e-12), "{n:?}");
+        assert!(close(n.curvature, 1.0, 1e-12));
+        assert!(close(n.heading, 0.75 * PI, 1e-12));
+    }
+
+    #[test]
+    fn routes_check_their_joins() {
+        let s = shape("M 0 0 H 1 M 1 0 H 2 M 1 0 V 1");
+        assert!(Route::new(&s, &[0, 1], false).is_ok());
+        let ok = Route::new(&s, &[0, 2], false).unwrap();
+        assert_eq!(ok.length(), 2.0);
+        assert!(close(ok.at(1.5).0[1], 0.5, 1e-15));
+        let e = Route::new(&s, &[1, 2], false).unwrap_err();
+        assert!(e.reason.contains("must join"), "{e}");
+        let e = Route::new(&s, &[0, 7], false).unwrap_err();
+        assert!(e.reason.contains("route[1] = 7"), "{e}");
+        let e = Route::new(&s, &[0, 1], true).unwrap_err();
+        assert!(e.reason.contains("closed"), "{e}");
+    }
+
+    #[test]
+    fn the_tracker_keeps_to_its_branch_and_counts_laps() {
+        // A figure eight: the crossing at (0, 0) is passed twice.
+        let h = 0.6 / 2f64.sqrt();
+        let d = format!(
+            "M 0 0 L {h} {h} A 0.6 0.6 0 1 0 {h} {m} L {m2} {h} A 0.6 0.6 0 1 1 {m2} {m} Z",
+            m = -h,
+            m2 = -h
+        );
+        let r = Route::new(&shape(&d), &[], true).unwrap();
+        let l = r.length();
+        assert!(close(l, 4.0 * 0.6 + 2.0 * 1.5 * PI * 0.6, 1e-9), "{l}");
+        let mut t = RouteTracker::new();
+        let mut k = 0;
+        while f64::from(k) * 0.01 < 2.0 * l {
+            let (p, heading, _) = r.at(f64::from(k) * 0.01);
+            let n = t.update(&r, p);
+            assert!(n.cross_track.abs() < 1e-9);
+            // At the crossing the tracker keeps the heading of its own branch.
+            assert!(wrap_angle(n.heading - heading).abs() < 1e-9, "{k}");
+            k += 1;
+        }
+        assert!(close(t.progress(), f64::from(k - 1) * 0.01, 1e-6));
+    }
+}
