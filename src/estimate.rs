@@ -195,6 +195,23 @@ pub fn true_errors(pose: &Pose, center_g: [f64; 2], r: f64) -> ([f64; 3], [f64; 
     (tracking_errors(c, r, e3), c)
 }
 
+/// Ground-truth errors of a pose against any route, in eq (12)'s form: the reference circle
+/// is the circle of the model radius `r` (m) tangent to the route at its nearest point `n`,
+/// on the route's left, so e1, e2 are read off that circle's centre in {R} (returned too) and
+/// e3 is the route's direction there minus the heading, wrapped. On a circle of radius `r`
+/// given as a route this is [`true_errors`] (the tangent circle is the circle itself).
+pub fn true_errors_on_route(
+    pose: &Pose,
+    n: &crate::geometry::path::Nearest,
+    r: f64,
+) -> ([f64; 3], [f64; 2]) {
+    let (s, c) = n.heading.sin_cos();
+    let center_g = [n.point[0] - r * s, n.point[1] + r * c];
+    let center_r = pose.point_in_robot(center_g);
+    let e3 = wrap_angle(n.heading - pose.theta);
+    (tracking_errors(center_r, r, e3), center_r)
+}
+
 /// The stateful estimator: eqs (2)-(9) with fallbacks, holding the circle centre in {G}.
 ///
 /// The centre in {G} starts from eq (6) at the first tick with a fit and is refreshed at

@@ -124,7 +124,12 @@ pub fn summarize_online(sim: &Simulation, acc: &MetricsAcc, wall_time: f64) -> S
     let m = acc.finish();
     let circle = Circle::from_track(&sc.track);
     let last = acc.last();
-    let final_radius_error = last.map_or(f64::NAN, |r| circle.radial_error([r.x, r.y]).abs());
+    let final_radius_error = match sc.track.shape {
+        crate::config::TrackShape::Circle => {
+            last.map_or(f64::NAN, |r| circle.radial_error([r.x, r.y]).abs())
+        }
+        crate::config::TrackShape::Path => f64::NAN,
+    };
     let sim_time = sim.time().min(sc.duration);
     let mut warnings = sim.warnings().to_vec();
     if sim.outcome() == crate::sim::Outcome::Lost {
@@ -188,6 +193,11 @@ pub fn summarize_online(sim: &Simulation, acc: &MetricsAcc, wall_time: f64) -> S
         .to_string(),
         time_saturated: m.time_saturated,
         max_abs_current: m.max_abs_current,
+        rms_cross_track: m.rms_cross_track,
+        max_cross_track: m.max_cross_track,
+        progress: m.progress,
+        laps: m.laps,
+        time_per_lap: m.time_per_lap,
     }
 }
 
@@ -435,8 +445,14 @@ pub fn run(
         _ => None,
     };
     let footprint = crate::geometry::SensorRig::of(sc).footprint;
-    let mut metrics =
-        MetricsAcc::for_circle(1.0 / sc.controller.rate, sc.track.center, sc.track.radius);
+    let route = crate::track::route_of(sc);
+    let mut metrics = match sc.track.shape {
+        crate::config::TrackShape::Circle => {
+            MetricsAcc::for_circle(1.0 / sc.controller.rate, sc.track.center, sc.track.radius)
+        }
+        crate::config::TrackShape::Path => MetricsAcc::new(1.0 / sc.controller.rate),
+    }
+    .with_route(route.length(), route.closed());
     let mut trace = Trace::default();
     let mut rows = Vec::new();
     let stopped = || {

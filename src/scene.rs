@@ -563,15 +563,25 @@ fn arc(at_deg: f64, length: f64, r: f64) -> (f64, f64) {
 pub fn base_floor(sc: &Scenario) -> Result<FloorImage, RenderError> {
     let mut img = match (&sc.floor.image, sc.floor.scale) {
         (Some(path), Some(scale)) => FloorImage::from_png(path, scale),
-        _ => FloorImage::from_circle(
-            sc.floor.size,
-            sc.track.center,
-            sc.track.radius,
-            sc.track.line_width,
-            sc.floor.color,
-            sc.floor.line_color,
-            FLOOR_TEXEL_M,
-        ),
+        _ => match sc.track.shape() {
+            None => FloorImage::from_circle(
+                sc.floor.size,
+                sc.track.center,
+                sc.track.radius,
+                sc.track.line_width,
+                sc.floor.color,
+                sc.floor.line_color,
+                FLOOR_TEXEL_M,
+            ),
+            Some(shape) => {
+                let shape =
+                    shape.map_err(|e| RenderError::InvalidFloor(format!("track.path: {e}")))?;
+                let mut img = FloorImage::filled(sc.floor.size, FLOOR_TEXEL_M, sc.floor.color)?;
+                let pieces: Vec<_> = shape.pieces().copied().collect();
+                img.paint_path(&pieces, sc.track.line_width, sc.floor.line_color, 1.0);
+                Ok(img)
+            }
+        },
     }?;
     let f = &sc.floor;
     paint_floor_barcodes(&mut img, &f.barcodes, f.color, f.line_color);

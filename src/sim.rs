@@ -13,8 +13,9 @@ use crate::control::{
     limit_wheels, ControlInput, Controller, ControllerEnv, ControllerError, ControllerFailure,
     WheelCommand,
 };
-use crate::estimate::true_errors;
-use crate::geometry::Pose;
+use crate::estimate::{true_errors, true_errors_on_route};
+use crate::geometry::path::{Route, RouteTracker};
+use crate::geometry::{wrap_angle, Pose};
 use crate::output::log::LogRow;
 use crate::plant::{self, Plant, PlantError};
 use crate::render::AdapterPreference;
@@ -137,6 +138,9 @@ pub struct Simulation {
     path_length: f64,
     /// Robot centre at the last control tick, m.
     last_position: Option<[f64; 2]>,
+    /// The route the true errors are measured along, and where the robot is on it.
+    route: Route,
+    tracker: RouteTracker,
     outcome: Outcome,
     warnings: Vec<String>,
     /// Whether the scenario has solid obstacles (then `stuck` is checked).
@@ -203,6 +207,8 @@ impl Simulation {
             lost_since: None,
             path_length: 0.0,
             last_position: None,
+            route: crate::track::route_of(sc),
+            tracker: RouteTracker::new(),
             outcome: Outcome::Ok,
             warnings: Vec::new(),
             obstacles: sc.plant.model == crate::config::PlantModel::Rapier
@@ -459,7 +465,15 @@ impl Simulation {
             self.path_length += (pose.x - x0).hypot(pose.y - y0);
         }
         self.last_position = Some([pose.x, pose.y]);
-        let (e_true, _) = true_errors(&pose, self.sc.track.center, self.sc.track.radius);
+        let near = self.tracker.update(&self.route, [pose.x, pose.y]);
+        let (e_true, _) = match self.sc.track.shape {
+            crate::config::TrackShape::Circle => {
+                true_errors(&pose, self.sc.track.center, self.sc.track.radius)
+            }
+            crate::config::TrackShape::Path => {
+                true_errors_on_route(&pose, &near, self.sc.track.radius)
+            }
+        };
         let ocam = pose.point_in_world([0.0, self.sc.track.radius]);
         LogRow {
             t: self.time(),
@@ -497,6 +511,10 @@ impl Simulation {
             torque: st.drive.map_or([None; 2], |d| d.map(|d| Some(d.torque))),
             saturated: st.drive.map_or([false; 2], |d| d.map(|d| d.saturated)),
             gyro: st.gyro,
+            route_s: near.s,
+            cross_track: near.cross_track,
+            heading_error: wrap_angle(near.heading - pose.theta),
+            curvature: near.curvature,
         }
     }
 

@@ -5,6 +5,7 @@
 //! never depends on the scenario format.
 
 use crate::config::{Scenario, Sensors, Track};
+use crate::geometry::path::Route;
 use crate::geometry::{Circle, Pose, SensorRig};
 
 impl Pose {
@@ -19,6 +20,14 @@ impl Circle {
     pub fn from_track(t: &Track) -> Self {
         Self::new(t.center, t.radius, t.line_width)
     }
+}
+
+/// The route of a scenario's track ([`crate::config::Track::route`]); a scenario that passed
+/// validation always has one, and should it not, the circle's route stands in.
+pub fn route_of(sc: &Scenario) -> Route {
+    sc.track
+        .route()
+        .unwrap_or_else(|_| Route::circle(sc.track.center, sc.track.radius))
 }
 
 impl SensorRig {

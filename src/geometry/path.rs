@@ -136,10 +136,34 @@ impl Piece {
                 [a[0].min(b[0]), a[1].min(b[1])],
                 [a[0].max(b[0]), a[1].max(b[1])],
             ),
-            Piece::Arc { center, radius, .. } => (
-                [center[0] - radius, center[1] - radius],
-                [center[0] + radius, center[1] + radius],
-            ),
+            Piece::Arc {
+                center,
+                radius,
+                start,
+                sweep,
+            } => {
+                // The ends, and each axis extreme (angles k pi / 2) the arc passes.
+                let (a, b) = (self.start(), self.end());
+                let mut lo = [a[0].min(b[0]), a[1].min(b[1])];
+                let mut hi = [a[0].max(b[0]), a[1].max(b[1])];
+                let (from, to) = if sweep >= 0.0 {
+                    (start, start + sweep)
+                } else {
+                    (start + sweep, start)
+                };
+                let mut k = (from / std::f64::consts::FRAC_PI_2).ceil();
+                while k * std::f64::consts::FRAC_PI_2 <= to {
+                    let q = (k as i64).rem_euclid(4);
+                    match q {
+                        0 => hi[0] = center[0] + radius,
+                        1 => hi[1] = center[1] + radius,
+                        2 => lo[0] = center[0] - radius,
+                        _ => lo[1] = center[1] - radius,
+                    }
+                    k += 1.0;
+                }
+                (lo, hi)
+            }
         }
     }
 

@@ -87,6 +87,16 @@ pub struct LogRow {
     pub saturated: [bool; 2],
     /// The yaw-rate gyro's reading, rad/s.
     pub gyro: f64,
+    /// Distance along the route of the nearest route point, m (column `s`; the circle's
+    /// route starts at its lowest point, see `geometry::path::Route::circle`).
+    pub route_s: f64,
+    /// Signed distance of the robot centre from the route, m, positive to the left of the
+    /// direction of travel.
+    pub cross_track: f64,
+    /// The route's direction at the nearest point minus the heading, rad, in (-pi, pi].
+    pub heading_error: f64,
+    /// The route's curvature at the nearest point, 1/m (positive turning left).
+    pub curvature: f64,
     /// The controller's extra values, in the order of its columns `ext_<name>` (after every
     /// built-in column; NaN is an empty cell).
     pub ext: Vec<f64>,
@@ -161,6 +171,8 @@ pub fn columns() -> Vec<String> {
         ]
         .map(String::from),
     );
+    // Then the errors against the route (any track shape).
+    c.extend(["s", "cross_track", "heading_error", "curvature"].map(String::from));
     c
 }
 
@@ -252,6 +264,14 @@ impl LogRow {
             u8::from(self.saturated[1]),
             CsvNum(self.gyro)
         );
+        for x in [
+            self.route_s,
+            self.cross_track,
+            self.heading_error,
+            self.curvature,
+        ] {
+            let _ = write!(out, ",{}", CsvNum(x));
+        }
         for x in &self.ext {
             if x.is_nan() {
                 out.push(',');
@@ -385,6 +405,10 @@ pub(crate) fn test_row(t: f64) -> LogRow {
         torque: [None; 2],
         saturated: [false; 2],
         gyro: 0.0,
+        route_s: 0.0,
+        cross_track: 0.0,
+        heading_error: 0.0,
+        curvature: 0.0,
         ext: Vec::new(),
     }
 }
@@ -434,6 +458,10 @@ mod tests {
             torque: [Some(1.5), Some(-0.25)],
             saturated: [false, true],
             gyro: 0.125,
+            route_s: 1.5,
+            cross_track: -0.25,
+            heading_error: 0.0625,
+            curvature: 2.0,
             ext: Vec::new(),
         };
         let mut s = String::new();
@@ -456,6 +484,12 @@ mod tests {
         assert_eq!(cells[idx("torque_left")], "-0.25");
         assert_eq!(cells[idx("saturated_right")], "0");
         assert_eq!(cells[idx("saturated_left")], "1");
+        assert_eq!(cells[idx("s")], "1.5");
+        assert_eq!(cells[idx("cross_track")], "-0.25");
+        assert_eq!(cells[idx("heading_error")], "0.0625");
+        assert_eq!(cells[idx("curvature")], "2");
+        // The route columns come after every earlier column (appended, never reordered).
+        assert_eq!(idx("s"), idx("gyro") + 1);
         assert_eq!(cells[idx("gyro")], "0.125");
         // Huge values are written with an exponent, not as 309 digits.
         let mut big = row.clone();

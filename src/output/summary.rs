@@ -95,6 +95,20 @@ pub struct Summary {
     /// Largest |winding current| of either `dc` motor at the control ticks, A; `null` with
     /// ideal motors.
     pub max_abs_current: Option<f64>,
+    /// RMS over the ticks of the signed distance from the route (`cross_track`), m; for a
+    /// circle the route is the circle itself, so this is `rms_radius_error`'s twin.
+    pub rms_cross_track: f64,
+    /// Max |cross_track| over the ticks, m.
+    pub max_cross_track: f64,
+    /// Distance gained along the route from the first tick to the last, m (negative when
+    /// driving it backwards).
+    pub progress: f64,
+    /// Whole laps completed: floor(progress / route length) for a closed route; 1 once the
+    /// end of an open route is reached, else 0.
+    pub laps: u64,
+    /// Mean time per completed lap, s: the time the last whole lap was completed, from the
+    /// first tick, over `laps`; `null` before the first lap.
+    pub time_per_lap: Option<f64>,
 }
 
 /// Figures computed from the rows alone.
@@ -129,6 +143,16 @@ pub struct Metrics {
     /// RMS over the ticks of the robot centre's distance from the circle, m (NaN without a
     /// circle).
     pub rms_radius_error: f64,
+    /// See [`Summary::rms_cross_track`].
+    pub rms_cross_track: f64,
+    /// See [`Summary::max_cross_track`].
+    pub max_cross_track: f64,
+    /// See [`Summary::progress`].
+    pub progress: f64,
+    /// See [`Summary::laps`].
+    pub laps: u64,
+    /// See [`Summary::time_per_lap`].
+    pub time_per_lap: Option<f64>,
 }
 
 /// Whether a row is inside the settling band.
@@ -169,6 +193,12 @@ pub struct MetricsAcc {
     last: Option<LogRow>,
     /// The circle (centre in {G}, radius, m) the radius error is measured against.
     circle: Option<([f64; 2], f64)>,
+    /// The route's length (m) and whether it is closed, for progress and laps.
+    route: Option<(f64, bool)>,
+    /// Route distance of the last row, m.
+    last_s: Option<f64>,
+    /// Time at which the last whole lap was completed, s.
+    lap_done_at: Option<f64>,
 }
 
 impl MetricsAcc {
@@ -184,9 +214,36 @@ impl MetricsAcc {
             first_t: f64::NAN,
             last: None,
             circle: None,
+            route: None,
+            last_s: None,
+            lap_done_at: None,
         }
     }
 
+    /// The same accumulator, also counting progress and laps along a route of `length` m
+    /// (`closed`: a loop).
+    pub fn with_route(mut self, length: f64, closed: bool) -> Self {
+        self.route = Some((length, closed));
+        self
+    }
+
+    fn laps_at(&self, progress: f64) -> u64 {
+        laps_along(self.route, progress)
+    }
+}
+
+/// Whole laps in `progress` m along a route of (length m, closed); see [`Summary::laps`].
+fn laps_along(route: Option<(f64, bool)>, progress: f64) -> u64 {
+    {
+        match route {
+            Some((l, true)) if l > 0.0 && progress > 0.0 => (progress / l).floor() as u64,
+            Some((l, false)) => u64::from(progress >= l - crate::geometry::path::JOIN_TOLERANCE),
+            _ => 0,
+        }
+    }
+}
+
+impl MetricsAcc {
     /// An empty accumulator that also measures the distance from the circle of centre
     /// `center` ({G}, m) and radius `radius` (m).
     pub fn for_circle(period: f64, center: [f64; 2], radius: f64) -> Self {
@@ -209,6 +266,24 @@ impl MetricsAcc {
             let d = (r.x - c[0]).hypot(r.y - c[1]) - radius;
             m.rms_radius_error += d * d;
         }
+        m.rms_cross_track += r.cross_track * r.cross_track;
+        m.max_cross_track = m.max_cross_track.max(r.cross_track.abs());
+        if let (Some((l, closed)), Some(s0)) = (self.route, self.last_s) {
+            let mut ds = r.route_s - s0;
+            if closed {
+                if ds > 0.5 * l {
+                    ds -= l;
+                } else if ds < -0.5 * l {
+                    ds += l;
+                }
+            }
+            let before = laps_along(self.route, m.progress);
+            m.progress += ds;
+            if laps_along(self.route, m.progress) > before {
+                self.lap_done_at = Some(r.t);
+            }
+        }
+        self.last_s = Some(r.route_s);
         if r.sensors_valid == 0 {
             m.time_line_lost += period;
         }
@@ -272,6 +347,12 @@ impl MetricsAcc {
         for k in 0..3 {
             m.rms[k] = (m.rms[k] / n).sqrt();
         }
+        m.rms_cross_track = (m.rms_cross_track / n).sqrt();
+        m.laps = self.laps_at(m.progress);
+        m.time_per_lap = match (m.laps, self.lap_done_at) {
+            (k, Some(t)) if k > 0 => Some((t - self.first_t) / k as f64),
+            _ => None,
+        };
         m.rms_radius_error = if self.circle.is_some() {
             (m.rms_radius_error / n).sqrt()
         } else {

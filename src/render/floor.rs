@@ -346,6 +346,60 @@ impl FloorImage {
         })
     }
 
+    /// Paints a line of `width` (m) along `pieces` (lines and arcs in {G}, m) in `rgb` at
+    /// opacity `alpha` (0..1), with the same one-texel ramp on the signed distance as
+    /// [`FloorImage::paint_ring`] (an open end is round); where pieces meet or cross, the distance is the nearest
+    /// piece's, so joins and crossings are painted once. Works in tiles of 64 x 64 texels,
+    /// each testing only the pieces whose box reaches it. Returns the touched texels.
+    pub fn paint_path(
+        &mut self,
+        pieces: &[crate::geometry::path::Piece],
+        width: f64,
+        rgb: [u8; 3],
+        alpha: f64,
+    ) -> TexelRect {
+        const TILE: u32 = 64;
+        let s = self.metres_per_texel;
+        let hw = width / 2.0;
+        let reach = hw + 2.0 * s;
+        let boxes: Vec<([f64; 2], [f64; 2])> = pieces.iter().map(|p| p.bbox()).collect();
+        let [w, h] = self.dimensions();
+        let hm = f64::from(h) * s;
+        let mut touched = TexelRect::default();
+        let mut near = Vec::new();
+        for ty in (0..h).step_by(TILE as usize) {
+            for tx in (0..w).step_by(TILE as usize) {
+                let rect = TexelRect {
+                    x0: tx,
+                    y0: ty,
+                    x1: (tx + TILE).min(w),
+                    y1: (ty + TILE).min(h),
+                };
+                let (x0, x1) = (f64::from(rect.x0) * s, f64::from(rect.x1) * s);
+                let (y0, y1) = (hm - f64::from(rect.y1) * s, hm - f64::from(rect.y0) * s);
+                near.clear();
+                near.extend(pieces.iter().zip(&boxes).filter_map(|(p, (lo, hi))| {
+                    (lo[0] - reach <= x1
+                        && hi[0] + reach >= x0
+                        && lo[1] - reach <= y1
+                        && hi[1] + reach >= y0)
+                        .then_some(*p)
+                }));
+                if near.is_empty() {
+                    continue;
+                }
+                let r = self.paint_sdf(rect, rgb, alpha, |p| {
+                    near.iter()
+                        .map(|q| q.distance(p))
+                        .fold(f64::INFINITY, f64::min)
+                        - hw
+                });
+                touched = touched.union(&r);
+            }
+        }
+        touched
+    }
+
     /// Paints a disc of centre `center` and radius `radius` (m), e.g. a stain or an object.
     pub fn paint_disc(
         &mut self,
@@ -587,6 +641,45 @@ mod tests {
             * s;
         let area = std::f64::consts::TAU * 0.15 * 0.02;
         assert!((ink - area).abs() < 0.005 * area, "ink {ink} vs {area}");
+    }
+
+    #[test]
+    fn the_circle_painted_as_a_path_is_the_ring() {
+        // Two exact half arcs give the ring's distance at every texel: the same bytes.
+        let ring = small_track();
+        let mut img = FloorImage::filled([0.5, 0.5], 0.002, [200, 200, 200]).unwrap();
+        let route = crate::geometry::path::Route::circle([0.25, 0.25], 0.15);
+        let r = img.paint_path(route.pieces(), 0.02, [0, 0, 0], 1.0);
+        assert!(!r.is_empty());
+        assert!(img == ring, "the path painting differs from the ring's");
+    }
+
+    #[test]
+    fn paths_paint_lines_joins_and_crossings_once() {
+        use crate::geometry::path::PathShape;
+        let s = 0.002;
+        let mut img = FloorImage::filled([1.0, 1.0], s, [200, 200, 200]).unwrap();
+        // A plus sign: two lines crossing at (0.5, 0.5), the horizontal one in two pieces.
+        let shape = PathShape::parse("M 0.1 0.5 H 0.5 H 0.9 M 0.5 0.1 V 0.9").unwrap();
+        let pieces: Vec<_> = shape.pieces().copied().collect();
+        img.paint_path(&pieces, 0.02, [0, 0, 0], 1.0);
+        let ink: f64 = img
+            .rgba
+            .pixels()
+            .map(|p| f64::from(200 - p.0[0]) / 200.0)
+            .sum::<f64>()
+            * s
+            * s;
+        // Two 0.8 m x 0.02 m bands with round ends (a disc of 1 cm radius per band), minus
+        // the 0.02 m x 0.02 m square of the crossing, painted once.
+        let area = 2.0 * 0.8 * 0.02 + 2.0 * std::f64::consts::PI * 1e-4 - 0.02 * 0.02;
+        assert!((ink - area).abs() < 0.002 * area, "ink {ink} vs {area}");
+        // Full paint on the centreline at the join and the crossing; none 2 cm away.
+        let at = |x: f64, y: f64| img.rgba.get_pixel((x / s) as u32, ((1.0 - y) / s) as u32).0[0];
+        assert_eq!(at(0.5, 0.5), 0);
+        assert_eq!(at(0.3, 0.5), 0);
+        assert_eq!(at(0.3, 0.53), 200);
+        assert_eq!(at(0.05, 0.5), 200, "nothing past the line's end");
     }
 
     #[test]

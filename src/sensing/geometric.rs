@@ -5,11 +5,19 @@
 //! rectangle in the sensor frame {Ci}, the arc that reaches lowest in the image is the one
 //! the Pixy2 would pick as its main vector (tail A = its lower end, head B = the other end),
 //! and C is the midpoint of A and B, as the camera reports it.
+//!
+//! On a `path` track the route (not every painted subpath) is what the ideal sensors see:
+//! the stretch of it within [`PATH_VIEW_WINDOW`] of the robot's own place on the route
+//! (followed from tick to tick, so a crossing or a fork never switches branches), sampled
+//! every [`PATH_SAMPLE_STEP`] and clipped to each footprint with the crossing points found
+//! by bisection. An ideal sensor that follows the route is an idealisation: forks are taken
+//! as the route says, without barcodes or turn requests (those need `camera` sensing).
 
 use super::{Reading, Sensing, SensingError};
 use crate::config::Scenario;
 use crate::estimate::{Estimator, Segment};
 use crate::faults::FaultSet;
+use crate::geometry::path::{Route, TRACK_WINDOW};
 use crate::geometry::{Pose, SensorRig};
 use crate::plant::PlantState;
 use crate::vision::{Features, Vector};
@@ -23,7 +31,16 @@ pub struct GeometricSensing {
     min_len: f64,
     estimator: Estimator,
     faults: FaultSet,
+    /// A `path` track's route, and the robot's last distance along it (m).
+    route: Option<(Route, std::cell::Cell<Option<f64>>)>,
 }
+
+/// How far along the route (m, both ways from the robot's nearest point) the ideal
+/// sensors of a `path` track look.
+pub const PATH_VIEW_WINDOW: f64 = 1.0;
+
+/// Sampling step of the route for clipping it to a footprint, m.
+pub const PATH_SAMPLE_STEP: f64 = 0.002;
 
 impl GeometricSensing {
     /// Geometric sensing of a scenario's circle and rig.
@@ -36,11 +53,24 @@ impl GeometricSensing {
             min_len: sc.track.line_width,
             estimator: Estimator::of(sc),
             faults: FaultSet::new(sc),
+            route: (sc.track.shape == crate::config::TrackShape::Path)
+                .then(|| (crate::track::route_of(sc), std::cell::Cell::new(None))),
         }
     }
 
     /// The segments the three sensors see at a pose.
     pub fn segments(&self, pose: &Pose) -> [Option<Segment>; 3] {
+        if let Some((route, hint)) = &self.route {
+            let p = [pose.x, pose.y];
+            let n = match hint.get() {
+                Some(s) => route.nearest_near(p, s, TRACK_WINDOW),
+                None => route.nearest(p),
+            };
+            hint.set(Some(n.s));
+            return std::array::from_fn(|i| {
+                visible_route_segment(route, n.s, pose, &self.rig, i, self.min_len)
+            });
+        }
         let c_r = pose.point_in_robot(self.center);
         std::array::from_fn(|i| {
             let c = self.rig.sensor_from_robot(i, c_r);
@@ -112,6 +142,72 @@ pub fn ideal_features(s: Option<&Segment>, fp: [f64; 2], timestamp_ms: u32) -> F
         main_intersection: None,
         barcodes: Vec::new(),
     }
+}
+
+/// The stretch of `route` within [`PATH_VIEW_WINDOW`] of route distance `s` that sensor `i`
+/// of `rig` sees from `pose`: of the pieces inside its footprint (chord at least `min_len`),
+/// the one reaching lowest in the image, tail = its lower end, as for the circle.
+pub fn visible_route_segment(
+    route: &Route,
+    s: f64,
+    pose: &Pose,
+    rig: &SensorRig,
+    i: usize,
+    min_len: f64,
+) -> Option<Segment> {
+    let [w, l] = rig.footprint;
+    let to_sensor = |u: f64| rig.sensor_from_robot(i, pose.point_in_robot(route.at(u).0));
+    let inside = |c: [f64; 2]| c[0] >= 0.0 && c[0] <= w && c[1] >= 0.0 && c[1] <= l;
+    let (lo, hi) = if route.closed() {
+        let half = PATH_VIEW_WINDOW.min(0.5 * route.length());
+        (s - half, s + half)
+    } else {
+        (
+            (s - PATH_VIEW_WINDOW).max(0.0),
+            (s + PATH_VIEW_WINDOW).min(route.length()),
+        )
+    };
+    let n = ((hi - lo) / PATH_SAMPLE_STEP).ceil().max(1.0) as usize;
+    let at = |k: usize| lo + (hi - lo) * k as f64 / n as f64;
+    // The crossing between an inside sample u_in and an outside one u_out, by bisection.
+    let edge = |mut u_in: f64, mut u_out: f64| {
+        for _ in 0..30 {
+            let m = 0.5 * (u_in + u_out);
+            if inside(to_sensor(m)) {
+                u_in = m;
+            } else {
+                u_out = m;
+            }
+        }
+        to_sensor(u_in)
+    };
+    let mut best: Option<Segment> = None;
+    let mut best_low = f64::NEG_INFINITY;
+    let mut run_start: Option<[f64; 2]> = None;
+    let mut prev_in = false;
+    for k in 0..=n {
+        let u = at(k);
+        let c = to_sensor(u);
+        let now_in = inside(c);
+        if now_in && !prev_in {
+            run_start = Some(if k == 0 { c } else { edge(u, at(k - 1)) });
+        }
+        let closes = prev_in && (!now_in || k == n);
+        if closes || (now_in && k == n && run_start.is_some()) {
+            let end = if now_in { c } else { edge(at(k - 1), u) };
+            if let Some(a) = run_start.take() {
+                if (end[0] - a[0]).hypot(end[1] - a[1]) >= min_len {
+                    let (tail, head) = if a[1] >= end[1] { (a, end) } else { (end, a) };
+                    if tail[1] > best_low {
+                        best_low = tail[1];
+                        best = Some(Segment::from_ends(tail, head));
+                    }
+                }
+            }
+        }
+        prev_in = now_in;
+    }
+    best
 }
 
 /// The arc of the circle (centre `c`, radius `r`, in {Ci}) inside the rectangle

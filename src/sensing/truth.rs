@@ -2,17 +2,23 @@
 
 use super::{GeometricSensing, Reading, Sensing, SensingError};
 use crate::config::Scenario;
-use crate::estimate::{true_errors, Estimate, EstimateMode};
+use crate::estimate::{true_errors, true_errors_on_route, Estimate, EstimateMode};
+use crate::geometry::path::{Route, RouteTracker};
 use crate::plant::PlantState;
 
 /// Ground-truth errors: the circle centre in {R} gives e1 = x_line, e2 = y_line - R;
 /// e3 = counter-clockwise tangent at the nearest point of the circle - theta.
 /// The segments ideal sensors would see are reported too (for the log), but not used.
+/// On a `path` track the errors are eq (12)'s against the circle of radius R tangent to the
+/// route at its nearest point ([`crate::estimate::true_errors_on_route`]), the route followed
+/// from tick to tick so a crossing never switches branches.
 #[derive(Debug, Clone)]
 pub struct TruthSensing {
     center: [f64; 2],
     radius: f64,
     ideal: GeometricSensing,
+    /// A `path` track's route and the robot's place on it.
+    route: Option<(Route, RouteTracker)>,
 }
 
 impl TruthSensing {
@@ -22,6 +28,8 @@ impl TruthSensing {
             center: sc.track.center,
             radius: sc.track.radius,
             ideal: GeometricSensing::new(sc),
+            route: (sc.track.shape == crate::config::TrackShape::Path)
+                .then(|| (crate::track::route_of(sc), RouteTracker::new())),
         }
     }
 }
@@ -33,7 +41,13 @@ impl Sensing for TruthSensing {
         state: &PlantState,
         _chassis_at: &dyn Fn(f64) -> nalgebra::Isometry3<f64>,
     ) -> Result<Reading, SensingError> {
-        let (e, c) = true_errors(&state.pose, self.center, self.radius);
+        let (e, c) = match &mut self.route {
+            None => true_errors(&state.pose, self.center, self.radius),
+            Some((route, tracker)) => {
+                let n = tracker.update(route, [state.pose.x, state.pose.y]);
+                true_errors_on_route(&state.pose, &n, self.radius)
+            }
+        };
         let segments = self.ideal.segments(&state.pose);
         let sensors_valid = segments
             .iter()
