@@ -30,6 +30,7 @@ mod robust;
 mod scenarios;
 mod signals;
 mod sweep;
+mod track_paths;
 mod video_compose;
 mod video_gif;
 mod video_mp4;
