@@ -89,6 +89,10 @@ pub struct Scene {
     applied: Vec<usize>,
     rig: SensorRig,
     circle: Circle,
+    /// The track section and its route (for line faults placed along a path).
+    track: crate::config::Track,
+    track_shape: crate::config::TrackShape,
+    route: crate::geometry::path::Route,
     floor_rgb: [u8; 3],
     line_rgb: [u8; 3],
     faults: FaultSet,
@@ -154,6 +158,9 @@ impl Scene {
             applied: Vec::new(),
             rig,
             circle: Circle::from_track(&sc.track),
+            track: sc.track.clone(),
+            track_shape: sc.track.shape,
+            route: crate::track::route_of(sc),
             floor_rgb: sc.floor.color,
             line_rgb: sc.floor.line_color,
             faults,
@@ -187,6 +194,28 @@ impl Scene {
         &mut self.renderer
     }
 
+    /// Where a line fault sits: on a circle, the arc around `at_deg` (an `at_s` or `at` turned
+    /// into that angle); on a path, the route's pieces over `length` m around the place.
+    fn line_stretch(
+        &self,
+        at_deg: Option<f64>,
+        at_s: Option<f64>,
+        at: Option<[f64; 2]>,
+        length: f64,
+    ) -> Stretch {
+        match (self.track_shape, at_deg) {
+            (crate::config::TrackShape::Circle, Some(d)) => Stretch::Arc(d),
+            (crate::config::TrackShape::Circle, None) => {
+                let s = crate::config::line_place_s(&self.track, &self.route, None, at_s, at);
+                Stretch::Arc((s / self.circle.radius - std::f64::consts::FRAC_PI_2).to_degrees())
+            }
+            (crate::config::TrackShape::Path, _) => {
+                let s = crate::config::line_place_s(&self.track, &self.route, at_deg, at_s, at);
+                Stretch::Pieces(self.route.stretch(s - 0.5 * length, s + 0.5 * length))
+            }
+        }
+    }
+
     /// Redraws the floor when the set of active floor faults changes at time `t`.
     fn update_floor(&mut self, t: f64) -> Result<(), RenderError> {
         let active: Vec<usize> = self
@@ -211,25 +240,43 @@ impl Scene {
         for &i in &active {
             let (_, f) = self.faults.iter().nth(i).expect("index from iter");
             match f.kind {
-                FaultKind::LineGap { at_deg, length } => {
-                    erase_arc(&mut img, &c, at_deg, length, self.floor_rgb);
-                }
+                FaultKind::LineGap {
+                    at_deg,
+                    at_s,
+                    at,
+                    length,
+                } => match self.line_stretch(at_deg, at_s, at, length) {
+                    Stretch::Arc(deg) => {
+                        erase_arc(&mut img, &c, deg, length, self.floor_rgb);
+                    }
+                    Stretch::Pieces(p) => {
+                        img.paint_path(&p, c.line_width + 2.0 * FLOOR_TEXEL_M, self.floor_rgb, 1.0);
+                    }
+                },
                 FaultKind::LineFade {
                     at_deg,
+                    at_s,
+                    at,
                     length,
                     contrast,
-                } => {
-                    let (a0, a1) = erase_arc(&mut img, &c, at_deg, length, self.floor_rgb);
-                    img.paint_ring_arc(
-                        c.center,
-                        c.radius,
-                        c.line_width,
-                        a0,
-                        a1,
-                        self.line_rgb,
-                        contrast,
-                    );
-                }
+                } => match self.line_stretch(at_deg, at_s, at, length) {
+                    Stretch::Arc(deg) => {
+                        let (a0, a1) = erase_arc(&mut img, &c, deg, length, self.floor_rgb);
+                        img.paint_ring_arc(
+                            c.center,
+                            c.radius,
+                            c.line_width,
+                            a0,
+                            a1,
+                            self.line_rgb,
+                            contrast,
+                        );
+                    }
+                    Stretch::Pieces(p) => {
+                        img.paint_path(&p, c.line_width + 2.0 * FLOOR_TEXEL_M, self.floor_rgb, 1.0);
+                        img.paint_path(&p, c.line_width, self.line_rgb, contrast);
+                    }
+                },
                 FaultKind::FloorObject {
                     center,
                     size,
@@ -527,6 +574,13 @@ pub fn apply_pixel_effects_raw(raw: &mut [u8], size: [usize; 2], fx: &PixelEffec
         }
         *v = x.round().clamp(0.0, 255.0) as u8;
     }
+}
+
+/// Where a line fault is drawn: an arc of the circle centred at an angle (degrees), or
+/// pieces of a path's route.
+enum Stretch {
+    Arc(f64),
+    Pieces(Vec<crate::geometry::path::Piece>),
 }
 
 /// Paints the floor colour over the line (and its anti-aliased edge) along the arc of

@@ -98,18 +98,35 @@ pub enum FaultKind {
         #[serde(default = "image_centre")]
         position: [f64; 2],
     },
-    /// Paint missing over an arc of the circle.
+    /// Paint missing over a stretch of the line (an arc of the circle, or a stretch of a
+    /// path's route).
     LineGap {
-        /// Arc centre, degrees counter-clockwise from +x around the circle centre.
-        at_deg: f64,
-        /// Arc length, m.
+        /// Centre of the stretch, degrees counter-clockwise from +x around the circle centre
+        /// (circle tracks). Give exactly one of `at_deg`, `at_s`, `at`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        at_deg: Option<f64>,
+        /// Centre of the stretch as a distance along the route, m (any track).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        at_s: Option<f64>,
+        /// Centre of the stretch as the route point nearest this point in {G}, m (any track).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        at: Option<[f64; 2]>,
+        /// Length of the stretch along the line, m.
         length: f64,
     },
-    /// Worn paint: the line's contrast drops to `contrast` over an arc.
+    /// Worn paint: the line's contrast drops to `contrast` over a stretch of the line.
     LineFade {
-        /// Arc centre, degrees counter-clockwise from +x around the circle centre.
-        at_deg: f64,
-        /// Arc length, m.
+        /// Centre of the stretch, degrees counter-clockwise from +x around the circle centre
+        /// (circle tracks). Give exactly one of `at_deg`, `at_s`, `at`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        at_deg: Option<f64>,
+        /// Centre of the stretch as a distance along the route, m (any track).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        at_s: Option<f64>,
+        /// Centre of the stretch as the route point nearest this point in {G}, m (any track).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        at: Option<[f64; 2]>,
+        /// Length of the stretch along the line, m.
         length: f64,
         /// Remaining contrast, 0 (gone) .. 1 (intact).
         contrast: f64,
@@ -171,6 +188,61 @@ pub enum FaultKind {
         /// Fraction of the bar field's area covered, 0..1.
         coverage: f64,
     },
+}
+
+/// Where along the line a `line_gap` / `line_fade` sits, from its `at_deg`, `at_s` or `at`:
+/// the distance along the track's route, m. `at_deg` on a circle is the angle around the
+/// centre (the circle's route starts at -90 degrees, see `geometry::path::Route::circle`).
+pub fn line_place_s(
+    track: &super::Track,
+    route: &crate::geometry::path::Route,
+    at_deg: Option<f64>,
+    at_s: Option<f64>,
+    at: Option<[f64; 2]>,
+) -> f64 {
+    match (at_deg, at_s, at) {
+        (Some(d), _, _) => track.radius * (d.to_radians() + std::f64::consts::FRAC_PI_2),
+        (_, Some(s), _) => s,
+        (_, _, Some(p)) => route.nearest(p).s,
+        _ => 0.0,
+    }
+}
+
+/// Range checks of a line fault's place (`faults[i]` = `k`): exactly one of `at_deg`,
+/// `at_s`, `at`; `at_deg` only on a circle.
+pub(crate) fn check_line_place(
+    v: &mut super::Validator,
+    k: &str,
+    track: &super::Track,
+    at_deg: Option<f64>,
+    at_s: Option<f64>,
+    at: Option<[f64; 2]>,
+) {
+    let given =
+        usize::from(at_deg.is_some()) + usize::from(at_s.is_some()) + usize::from(at.is_some());
+    if given != 1 {
+        v.fail(
+            &format!("{k}.at_deg"),
+            "give exactly one of at_deg (degrees around a circle), at_s (m along the route)              or at = [x, y] (m in {G})",
+        );
+        return;
+    }
+    if let Some(d) = at_deg {
+        v.finite(&format!("{k}.at_deg"), d);
+        if track.shape != super::TrackShape::Circle {
+            v.fail(
+                &format!("{k}.at_deg"),
+                "is an angle around a circle track; on a path use at_s or at",
+            );
+        }
+    }
+    if let Some(s) = at_s {
+        v.finite(&format!("{k}.at_s"), s);
+    }
+    if let Some(p) = at {
+        v.finite(&format!("{k}.at"), p[0]);
+        v.finite(&format!("{k}.at"), p[1]);
+    }
 }
 
 fn image_centre() -> [f64; 2] {

@@ -38,7 +38,7 @@ pub use camera::{CameraConfig, CameraModel, CameraParams, Mount, REFERENCE_EXPOS
 pub use controller::{Controller, ControllerKind, Switching, PID_DEFAULT_GAINS};
 pub use error::{ConfigError, InvalidKey};
 pub use estimator::{Calibration, CircleFit, EstimatorConfig, HeadingSource};
-pub use faults::{Fault, FaultKind, OcclusionShape, SensorSel};
+pub use faults::{line_place_s, Fault, FaultKind, OcclusionShape, SensorSel};
 pub use floor::{Floor, FloorBarcode, Zone, ZoneShape};
 pub use imu::{Imu, MEMS_EXAMPLE};
 pub use obstacles::{Obstacle, ObstacleShape};
@@ -316,11 +316,15 @@ mod tests {
                 position: [0.5, 0.5],
             },
             FaultKind::LineGap {
-                at_deg: 0.0,
+                at_deg: Some(0.0),
+                at_s: None,
+                at: None,
                 length: 0.1,
             },
             FaultKind::LineFade {
-                at_deg: 0.0,
+                at_deg: Some(0.0),
+                at_s: None,
+                at: None,
                 length: 0.1,
                 contrast: 0.5,
             },

@@ -148,6 +148,19 @@ mod tests {
             e.contains("track.route") && e.contains("names no subpath"),
             "{e}"
         );
+        // Line faults on a path: by distance or by point, never by angle; exactly one place.
+        let path = "[track]\nshape = \"path\"\npath = \"M 1 1 H 3 V 3 H 1 Z\"\n";
+        let gap =
+            |place: &str| format!("{path}[[faults]]\nkind = \"line_gap\"\n{place}length = 0.2\n");
+        for ok in ["at_s = 1.5\n", "at = [2.0, 0.9]\n"] {
+            Scenario::parse(&gap(ok), "t.toml", &[]).unwrap_or_else(|e| panic!("{e}"));
+        }
+        let e = refusal(&gap("at_deg = 90.0\n"));
+        assert!(e.contains("faults[0].at_deg") && e.contains("at_s"), "{e}");
+        let e = refusal(&gap("at_s = 1.0\nat = [1.0, 1.0]\n"));
+        assert!(e.contains("exactly one"), "{e}");
+        let e = refusal(&gap(""));
+        assert!(e.contains("exactly one"), "{e}");
         let e = refusal("[track]\npath = \"M 1 1 H 3\"\n");
         assert!(e.contains("track.path") && e.contains("shape"), "{e}");
     }

@@ -75,7 +75,7 @@ impl Scenario {
         super::plant::check_physics(&mut v, self);
         render(&mut v, &self.render);
         for (i, f) in self.faults.iter().enumerate() {
-            fault(&mut v, i, f);
+            fault(&mut v, i, f, &self.track);
         }
         if let Err((key, msg)) = super::floor::check_barcodes(&self.floor, &self.faults) {
             v.fail(&key, &msg);
@@ -414,7 +414,7 @@ fn render(v: &mut Validator, rc: &RenderConfig) {
     }
 }
 
-fn fault(v: &mut Validator, i: usize, f: &Fault) {
+fn fault(v: &mut Validator, i: usize, f: &Fault, track: &Track) {
     let k = format!("faults[{i}]");
     v.non_negative(&format!("{k}.from"), f.from);
     if let Some(to) = f.to {
@@ -440,16 +440,23 @@ fn fault(v: &mut Validator, i: usize, f: &Fault) {
             frac(v, "position", position[0]);
             frac(v, "position", position[1]);
         }
-        FaultKind::LineGap { at_deg, length } => {
-            v.finite(&format!("{k}.at_deg"), *at_deg);
+        FaultKind::LineGap {
+            at_deg,
+            at_s,
+            at,
+            length,
+        } => {
+            super::faults::check_line_place(v, &k, track, *at_deg, *at_s, *at);
             v.positive(&format!("{k}.length"), *length);
         }
         FaultKind::LineFade {
             at_deg,
+            at_s,
+            at,
             length,
             contrast,
         } => {
-            v.finite(&format!("{k}.at_deg"), *at_deg);
+            super::faults::check_line_place(v, &k, track, *at_deg, *at_s, *at);
             v.positive(&format!("{k}.length"), *length);
             frac(v, "contrast", *contrast);
         }

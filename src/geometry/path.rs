@@ -129,6 +129,31 @@ impl Piece {
         }
     }
 
+    /// The part of the piece from `u0` to `u1` m from its start.
+    pub fn cut(&self, u0: f64, u1: f64) -> Piece {
+        match *self {
+            Piece::Line { curvature, .. } => Piece::Line {
+                a: self.at(u0).0,
+                b: self.at(u1).0,
+                curvature,
+            },
+            Piece::Arc {
+                center,
+                radius,
+                start,
+                sweep,
+            } => {
+                let f = if sweep >= 0.0 { 1.0 } else { -1.0 };
+                Piece::Arc {
+                    center,
+                    radius,
+                    start: start + f * u0 / radius,
+                    sweep: f * (u1 - u0) / radius,
+                }
+            }
+        }
+    }
+
     /// Box holding the piece, m (min, max).
     pub fn bbox(&self) -> ([f64; 2], [f64; 2]) {
         match *self {
@@ -745,6 +770,40 @@ impl Route {
         self.pieces[i].at(s - self.starts[i])
     }
 
+    /// The pieces of the route from `s0` to `s1` (m, `s0 < s1`), cut at both ends; on a
+    /// closed route the stretch may run over the start (wrapping), on an open one it is
+    /// clamped to the route.
+    pub fn stretch(&self, s0: f64, s1: f64) -> Vec<Piece> {
+        let mut out = Vec::new();
+        if !(s1 > s0) {
+            return out;
+        }
+        let l = self.length;
+        let mut ranges = Vec::new();
+        if self.closed && l > 0.0 {
+            let span = (s1 - s0).min(l);
+            let a = s0.rem_euclid(l);
+            if a + span <= l {
+                ranges.push((a, a + span));
+            } else {
+                ranges.push((a, l));
+                ranges.push((0.0, a + span - l));
+            }
+        } else {
+            ranges.push((s0.max(0.0), s1.min(l)));
+        }
+        for (a, b) in ranges {
+            for (i, p) in self.pieces.iter().enumerate() {
+                let (p0, len) = (self.starts[i], p.length());
+                let (u0, u1) = ((a - p0).max(0.0), (b - p0).min(len));
+                if u1 > u0 {
+                    out.push(p.cut(u0, u1));
+                }
+            }
+        }
+        out
+    }
+
     fn wrap(&self, s: f64) -> f64 {
         if self.closed && self.length > 0.0 {
             s.rem_euclid(self.length)
@@ -1025,6 +1084,26 @@ mod tests {
         assert!(close(n.cross_track, 0.2, 1e-12), "{n:?}");
         assert!(close(n.curvature, 1.0, 1e-12));
         assert!(close(n.heading, 0.75 * PI, 1e-12));
+    }
+
+    #[test]
+    fn stretches_cut_pieces_and_wrap() {
+        let d = "M 1 1 L 3 1 A 1 1 0 0 1 3 3 L 1 3 A 1 1 0 0 1 1 1 Z";
+        let r = Route::new(&shape(d), &[], true).unwrap();
+        // Over the end of the first straight into the arc.
+        let st = r.stretch(1.5, 2.5);
+        assert_eq!(st.len(), 2);
+        assert_eq!(st[0].start(), [2.5, 1.0]);
+        let len: f64 = st.iter().map(Piece::length).sum();
+        assert!(close(len, 1.0, 1e-12));
+        let e = st[1].end();
+        assert!(close(e[0], 3.0 + 0.5f64.sin(), 1e-12) && close(e[1], 2.0 - 0.5f64.cos(), 1e-12));
+        // Over the start of a closed route: from s = L - 0.25 to 0.25.
+        let l = r.length();
+        let st = r.stretch(l - 0.25, l + 0.25);
+        let len: f64 = st.iter().map(Piece::length).sum();
+        assert!(close(len, 0.5, 1e-12), "{st:?}");
+        assert!(st.iter().any(|p| p.end() == [1.25, 1.0]));
     }
 
     #[test]
