@@ -513,13 +513,21 @@ pub fn run(
     if let Some(f) = folder.as_mut() {
         write_summary_to(&f.staged("summary.json"), &summary)?;
         if opts.plots {
-            plots::write_all(
-                &f.staged("plots"),
-                &trace,
-                sc.track.center,
-                sc.track.radius,
-                sc.display_name(),
-            )?;
+            match sc.track.shape() {
+                Some(Ok(shape)) => plots::write_all_for_path(
+                    &f.staged("plots"),
+                    &trace,
+                    &crate::track::polylines(&shape),
+                    sc.display_name(),
+                )?,
+                _ => plots::write_all(
+                    &f.staged("plots"),
+                    &trace,
+                    sc.track.center,
+                    sc.track.radius,
+                    sc.display_name(),
+                )?,
+            }
         }
         f.commit()?;
     }

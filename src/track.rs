@@ -30,6 +30,27 @@ pub fn route_of(sc: &Scenario) -> Route {
         .unwrap_or_else(|_| Route::circle(sc.track.center, sc.track.radius))
 }
 
+/// Each subpath of a parsed path as a polyline sampled every centimetre (and at every
+/// piece's ends), m in {G}: for plots.
+pub fn polylines(shape: &crate::geometry::path::PathShape) -> Vec<Vec<(f64, f64)>> {
+    shape
+        .subpaths
+        .iter()
+        .map(|sub| {
+            let mut line = Vec::new();
+            for p in &sub.pieces {
+                let len = p.length();
+                let n = (len / 0.01).ceil().max(1.0) as usize;
+                for k in 0..=n {
+                    let q = p.at(len * k as f64 / n as f64).0;
+                    line.push((q[0], q[1]));
+                }
+            }
+            line
+        })
+        .collect()
+}
+
 impl SensorRig {
     /// The rig of a `[sensors]` section on a track of radius `track_radius` (m): the lenses
     /// on the track's arc (Assumption 3, see [`SensorRig::on_track_arc`]).

@@ -109,6 +109,31 @@ pub(crate) fn check_path(v: &mut super::Validator, t: &Track) {
     }
 }
 
+/// A path must lie on the floor: every piece inside [0, floor.size] (not checked for a
+/// user's floor picture, whose extent is its own).
+pub(crate) fn check_path_on_floor(v: &mut super::Validator, t: &Track, floor: &super::Floor) {
+    if floor.image.is_some() {
+        return;
+    }
+    let Some(Ok(shape)) = t.shape() else {
+        return;
+    };
+    for p in shape.pieces() {
+        let (lo, hi) = p.bbox();
+        if lo[0] < 0.0 || lo[1] < 0.0 || hi[0] > floor.size[0] || hi[1] > floor.size[1] {
+            v.fail(
+                "track.path",
+                &format!(
+                    "leaves the floor: a piece reaches from ({:.3}, {:.3}) to ({:.3}, {:.3}) m, \
+                     outside floor.size = [{}, {}] m; enlarge floor.size or move the path",
+                    lo[0], lo[1], hi[0], hi[1], floor.size[0], floor.size[1]
+                ),
+            );
+            return;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use crate::config::Scenario;
@@ -161,6 +186,11 @@ mod tests {
         assert!(e.contains("exactly one"), "{e}");
         let e = refusal(&gap(""));
         assert!(e.contains("exactly one"), "{e}");
+        let e = refusal("[track]\nshape = \"path\"\npath = \"M 1 1 H 5 V 3 H 1 Z\"\n");
+        assert!(
+            e.contains("track.path") && e.contains("leaves the floor"),
+            "{e}"
+        );
         let e = refusal("[track]\npath = \"M 1 1 H 3\"\n");
         assert!(e.contains("track.path") && e.contains("shape"), "{e}");
     }

@@ -72,6 +72,7 @@ impl Scenario {
         motors(&mut v, &self.motors);
         chassis(&mut v, &self.chassis, &self.robot);
         floor(&mut v, &self.floor);
+        super::track::check_path_on_floor(&mut v, &self.track, &self.floor);
         super::plant::check_physics(&mut v, self);
         render(&mut v, &self.render);
         for (i, f) in self.faults.iter().enumerate() {

@@ -306,6 +306,98 @@ pub fn trajectory(
     Ok(())
 }
 
+/// As [`write_all`] for a `path` track: the trajectory figure draws the painted path
+/// (`lines`: one polyline per subpath, m in {G}) instead of a circle.
+pub fn write_all_for_path(
+    dir: &Path,
+    rows: &Trace,
+    lines: &[Vec<(f64, f64)>],
+    title: &str,
+) -> Result<(), OutputError> {
+    std::fs::create_dir_all(dir).map_err(|e| OutputError::io(dir, e))?;
+    register_font();
+    trajectory_on_path(&dir.join("trajectory.png"), rows, lines, title)?;
+    errors(&dir.join("errors.png"), rows, title)?;
+    wheels(&dir.join("wheels.png"), rows, title)?;
+    v_over_w(&dir.join("v_over_w.png"), rows, title)?;
+    Ok(())
+}
+
+/// The trajectory of the robot centre and O_cam over the painted path (`lines`, one
+/// polyline per subpath, m in {G}).
+pub fn trajectory_on_path(
+    path: &Path,
+    rows: &Trace,
+    lines: &[Vec<(f64, f64)>],
+    title: &str,
+) -> Result<(), OutputError> {
+    register_font();
+    let root = BitMapBackend::new(path, (800, 800)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let pts = rows
+        .iter()
+        .flat_map(|r| [[r.x, r.y], [r.x_cam, r.y_cam]])
+        .chain(lines.iter().flatten().map(|&(x, y)| [x, y]));
+    let axis = |k: usize| range(pts.clone().map(move |p| p[k]));
+    let ((x0, x1), (y0, y1)) = (axis(0), axis(1));
+    let (cx, cy, span) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0, (x1 - x0).max(y1 - y0));
+    let mut chart = ChartBuilder::on(&root)
+        .caption(format!("{title}: trajectory"), ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(
+            cx - 0.5 * span..cx + 0.5 * span,
+            cy - 0.5 * span..cy + 0.5 * span,
+        )
+        .map_err(|e| plot_err(path, e))?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    for (k, line) in lines.iter().enumerate() {
+        let s = chart
+            .draw_series(LineSeries::new(line.iter().copied(), BLACK.stroke_width(1)))
+            .map_err(|e| plot_err(path, e))?;
+        if k == 0 {
+            s.label("painted path")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+        }
+    }
+    chart
+        .draw_series(LineSeries::new(
+            rows.iter().map(|r| (r.x, r.y)),
+            BLUE.stroke_width(2),
+        ))
+        .map_err(|e| plot_err(path, e))?
+        .label("robot centre")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+    chart
+        .draw_series(LineSeries::new(
+            rows.iter().map(|r| (r.x_cam, r.y_cam)),
+            RED.stroke_width(2),
+        ))
+        .map_err(|e| plot_err(path, e))?
+        .label("tracking point O_cam")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+    if let Some(r) = rows.iter().next() {
+        chart
+            .draw_series(std::iter::once(Circle::new((r.x, r.y), 5, BLUE.filled())))
+            .map_err(|e| plot_err(path, e))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    root.present().map_err(|e| plot_err(path, e))?;
+    Ok(())
+}
+
 /// One named, coloured series of (t, value) points.
 type Series<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
 
