@@ -92,7 +92,8 @@ fn default_barcode_size() -> f64 {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FloorBarcode {
-    /// Centre of the code in {G}, m.
+    /// Centre of the code in {G}, m (default [0, 0]; set by `at_s` when that is given).
+    #[serde(default)]
     pub center: [f64; 2],
     /// Value, 0..=15.
     pub code: i64,
@@ -105,6 +106,12 @@ pub struct FloorBarcode {
     /// [`crate::vision::barcode::DEFAULT_SIZE_M`] (0.08 m).
     #[serde(default = "default_barcode_size")]
     pub size: f64,
+    /// In place of `center`: the code sits on the track's route `at_s` m from its start, and
+    /// `yaw_deg` is then relative to the reading direction of a robot driving the route there
+    /// (route heading - 90 degrees). Resolved when the scenario is loaded (into `center` and
+    /// an absolute `yaw_deg`), so it never appears in a loaded scenario.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub at_s: Option<f64>,
 }
 
 impl FloorBarcode {

@@ -202,7 +202,7 @@ impl Scenario {
                 apply_set(&mut table, s)?;
             }
         }
-        let sc: Self =
+        let mut sc: Self =
             serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
                 let key = e.path().to_string();
                 let key = if key == "." || key.is_empty() {
@@ -216,6 +216,7 @@ impl Scenario {
                     msg: tame(&one_line(&e.into_inner().to_string())),
                 }
             })?;
+        super::track::place_barcodes(&mut sc).map_err(|e| e.in_file(file))?;
         sc.validate().map_err(|e| e.in_file(file))?;
         Ok(sc)
     }

@@ -109,6 +109,42 @@ pub(crate) fn check_path(v: &mut super::Validator, t: &Track) {
     }
 }
 
+/// Places the `[[floor.barcodes]]` given by `at_s` on the track's route (their `center` and
+/// absolute `yaw_deg`; see [`super::FloorBarcode::at_s`]). Refuses a code that gives both
+/// `center` and `at_s`, or a non-finite `at_s`. A track whose route does not build is left to
+/// the range checks.
+pub(crate) fn place_barcodes(sc: &mut super::Scenario) -> Result<(), super::InvalidKey> {
+    if sc.floor.barcodes.iter().all(|b| b.at_s.is_none()) {
+        return Ok(());
+    }
+    let Ok(route) = sc.track.route() else {
+        return Ok(());
+    };
+    for (i, b) in sc.floor.barcodes.iter_mut().enumerate() {
+        let Some(s) = b.at_s else {
+            continue;
+        };
+        let key = format!("floor.barcodes[{i}].at_s");
+        if !s.is_finite() {
+            return Err(super::InvalidKey::new(
+                &key,
+                "must be a finite number of metres along the route",
+            ));
+        }
+        if b.center != [0.0, 0.0] {
+            return Err(super::InvalidKey::new(
+                &key,
+                "give either center or at_s, not both",
+            ));
+        }
+        let (p, heading, _) = route.at(s);
+        b.center = p;
+        b.yaw_deg += heading.to_degrees() - 90.0;
+        b.at_s = None;
+    }
+    Ok(())
+}
+
 /// A path must lie on the floor: every piece inside [0, floor.size] (not checked for a
 /// user's floor picture, whose extent is its own).
 pub(crate) fn check_path_on_floor(v: &mut super::Validator, t: &Track, floor: &super::Floor) {
@@ -189,6 +225,23 @@ mod tests {
         let e = refusal("[track]\nshape = \"path\"\npath = \"M 1 1 H 5 V 3 H 1 Z\"\n");
         assert!(
             e.contains("track.path") && e.contains("leaves the floor"),
+            "{e}"
+        );
+        // Barcodes along the route: on the line at s, read across it by a robot on the route.
+        let sc = Scenario::parse(
+            &format!("{path}[[floor.barcodes]]\nat_s = 2.5\ncode = 3\n"),
+            "t.toml",
+            &[],
+        )
+        .unwrap();
+        let b = &sc.floor.barcodes[0];
+        assert_eq!((b.center, b.at_s), ([3.0, 1.5], None));
+        assert!((b.yaw_deg - 0.0).abs() < 1e-12, "{}", b.yaw_deg);
+        let e = refusal(&format!(
+            "{path}[[floor.barcodes]]\nat_s = 2.5\ncenter = [1.0, 1.0]\ncode = 3\n"
+        ));
+        assert!(
+            e.contains("floor.barcodes[0].at_s") && e.contains("not both"),
             "{e}"
         );
         let e = refusal("[track]\npath = \"M 1 1 H 3\"\n");

@@ -162,6 +162,7 @@ fn smudge_scene(faults: Vec<Fault>) -> (Scene, Pose, [f64; 2]) {
         code: 11,
         yaw_deg: 0.0,
         size: DEFAULT_SIZE_M,
+        at_s: None,
     }];
     sc.faults = faults;
     sc.validate().unwrap_or_else(|e| panic!("{e}"));
@@ -264,6 +265,7 @@ fn scenario_barcodes_are_painted_into_the_floor() {
         code: 11,
         yaw_deg: 0.0,
         size: DEFAULT_SIZE_M,
+        at_s: None,
     }];
     let coded = pixytrack::scene::base_floor(&sc).unwrap();
     let differ = plain
