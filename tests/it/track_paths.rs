@@ -210,3 +210,42 @@ fn the_smc_is_tried_on_every_shipped_track() {
         assert!(s.progress.is_finite());
     }
 }
+
+#[test]
+fn frames_check_passes_on_the_figure_eight_goldens() {
+    // Goldens of a path scenario (made by `frames update` with these arguments, reviewed by
+    // eye: the figure eight with its crossing painted once, the crossing in camera 2 at
+    // t = 0 and the robot on the right loop at t = 4 s).
+    use pixytrack::render::{AdapterPreference, GpuContext};
+    if GpuContext::new(AdapterPreference::Auto).is_err() {
+        crate::skip::cannot_run(
+            "frames_check_passes_on_the_figure_eight_goldens",
+            "no graphics adapter (Mesa's lavapipe) to render with",
+        );
+        return;
+    }
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_pixytrack"))
+        .args(["frames", "check"])
+        .arg(root().join("assets/scenarios/tracks/figure-eight.toml"))
+        .arg("--golden")
+        .arg(root().join("tests/golden/tracks"))
+        .args([
+            "--set",
+            "sensors.model=geometric",
+            "--set",
+            "plant.model=kinematic",
+            "--set",
+            "sensors.camera.model=ideal",
+            "--at",
+            "0,4",
+        ])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(stdout.matches(": Pass").count(), 8, "{stdout}");
+}
