@@ -407,11 +407,10 @@ impl PathShape {
         // The last control point of a cubic / quadratic, for S and T.
         let mut last_cubic: Option<kurbo::Point> = None;
         let mut last_quad: Option<kurbo::Point> = None;
-        let mut count = 0usize;
-        for seg in svgtypes::PathParser::from(text) {
+        // A segment's command letter (approximate after implicit repeats, which have none).
+        for (count, seg) in svgtypes::PathParser::from(text).enumerate() {
             let seg = seg.map_err(|e| svg_error(&e, text))?;
             let here = cmds.get(count).copied().unwrap_or(0);
-            count += 1;
             let rel = |abs: bool, x: f64, y: f64, from: kurbo::Point| {
                 if abs {
                     kurbo::Point::new(x, y)
@@ -775,7 +774,7 @@ impl Route {
     /// clamped to the route.
     pub fn stretch(&self, s0: f64, s1: f64) -> Vec<Piece> {
         let mut out = Vec::new();
-        if !(s1 > s0) {
+        if s1.partial_cmp(&s0) != Some(std::cmp::Ordering::Greater) {
             return out;
         }
         let l = self.length;
