@@ -5,6 +5,7 @@
 //! never depends on the scenario format.
 
 use crate::config::{Scenario, Sensors, Track};
+use crate::geometry::path::Route;
 use crate::geometry::{Circle, Pose, SensorRig};
 
 impl Pose {
@@ -19,6 +20,35 @@ impl Circle {
     pub fn from_track(t: &Track) -> Self {
         Self::new(t.center, t.radius, t.line_width)
     }
+}
+
+/// The route of a scenario's track ([`crate::config::Track::route`]); a scenario that passed
+/// validation always has one, and should it not, the circle's route stands in.
+pub fn route_of(sc: &Scenario) -> Route {
+    sc.track
+        .route()
+        .unwrap_or_else(|_| Route::circle(sc.track.center, sc.track.radius))
+}
+
+/// Each subpath of a parsed path as a polyline sampled every centimetre (and at every
+/// piece's ends), m in {G}: for plots.
+pub fn polylines(shape: &crate::geometry::path::PathShape) -> Vec<Vec<(f64, f64)>> {
+    shape
+        .subpaths
+        .iter()
+        .map(|sub| {
+            let mut line = Vec::new();
+            for p in &sub.pieces {
+                let len = p.length();
+                let n = (len / 0.01).ceil().max(1.0) as usize;
+                for k in 0..=n {
+                    let q = p.at(len * k as f64 / n as f64).0;
+                    line.push((q[0], q[1]));
+                }
+            }
+            line
+        })
+        .collect()
 }
 
 impl SensorRig {

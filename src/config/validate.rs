@@ -73,10 +73,11 @@ impl Scenario {
         motors(&mut v, &self.motors);
         chassis(&mut v, &self.chassis, &self.robot);
         floor(&mut v, &self.floor);
+        super::track::check_path_on_floor(&mut v, &self.track, &self.floor);
         super::plant::check_physics(&mut v, self);
         render(&mut v, &self.render);
         for (i, f) in self.faults.iter().enumerate() {
-            fault(&mut v, i, f);
+            fault(&mut v, i, f, &self.track);
         }
         if let Err((key, msg)) = super::floor::check_barcodes(&self.floor, &self.faults) {
             v.fail(&key, &msg);
@@ -192,6 +193,7 @@ fn track(v: &mut Validator, t: &Track) {
     if t.line_width.is_finite() && t.radius.is_finite() && t.line_width >= t.radius {
         v.fail("track.line_width", "must be smaller than track.radius");
     }
+    super::track::check_path(v, t);
 }
 
 fn controller(v: &mut Validator, c: &Controller) {
@@ -414,7 +416,7 @@ fn render(v: &mut Validator, rc: &RenderConfig) {
     }
 }
 
-fn fault(v: &mut Validator, i: usize, f: &Fault) {
+fn fault(v: &mut Validator, i: usize, f: &Fault, track: &Track) {
     let k = format!("faults[{i}]");
     v.non_negative(&format!("{k}.from"), f.from);
     if let Some(to) = f.to {
@@ -440,16 +442,23 @@ fn fault(v: &mut Validator, i: usize, f: &Fault) {
             frac(v, "position", position[0]);
             frac(v, "position", position[1]);
         }
-        FaultKind::LineGap { at_deg, length } => {
-            v.finite(&format!("{k}.at_deg"), *at_deg);
+        FaultKind::LineGap {
+            at_deg,
+            at_s,
+            at,
+            length,
+        } => {
+            super::faults::check_line_place(v, &k, track, *at_deg, *at_s, *at);
             v.positive(&format!("{k}.length"), *length);
         }
         FaultKind::LineFade {
             at_deg,
+            at_s,
+            at,
             length,
             contrast,
         } => {
-            v.finite(&format!("{k}.at_deg"), *at_deg);
+            super::faults::check_line_place(v, &k, track, *at_deg, *at_s, *at);
             v.positive(&format!("{k}.length"), *length);
             frac(v, "contrast", *contrast);
         }

@@ -33,6 +33,7 @@ mod scenarios;
 mod signals;
 mod speed;
 mod sweep;
+mod track_paths;
 mod video_compose;
 mod video_gif;
 mod video_mp4;
