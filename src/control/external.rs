@@ -17,8 +17,9 @@
 //!   first tick's reply fix the columns; null is an empty cell);
 //! - at the end: `{"type": "end", "outcome"}`, then stdin is closed.
 //!
-//! The run waits for every reply (up to `timeout_ms`), so results do not depend on how fast
-//! the program is. A program that exits, crashes, writes a malformed line, a non-finite
+//! The run waits for every reply (up to `timeout_ms`; the first reply, which includes the
+//! program's start, may take at least [`STARTUP_GRACE`]), so results do not depend on how
+//! fast the program is or how busy the machine is. A program that exits, crashes, writes a malformed line, a non-finite
 //! speed, or misses the timeout ends the run with `controller_failed` and a
 //! [`ControllerFailure`]. Its stderr goes to `controller.log` in the run folder; the last
 //! lines are kept for the failure report.
@@ -58,6 +59,10 @@ enum Line {
     Error(String),
 }
 
+/// The least time the first reply may take: it includes the program's start (an
+/// interpreter's start-up on a loaded machine can take over a second).
+pub const STARTUP_GRACE: Duration = Duration::from_secs(10);
+
 /// A running external controller.
 pub struct ExternalController {
     child: Child,
@@ -68,6 +73,8 @@ pub struct ExternalController {
     stderr_thread: Option<std::thread::JoinHandle<()>>,
     results: Option<[Vec<(PixyCall, i8)>; 3]>,
     failed: bool,
+    /// Whether the program has answered once (the start-up allowance is spent).
+    started: bool,
 }
 
 #[derive(Serialize)]
@@ -233,6 +240,7 @@ impl ExternalController {
             stderr_thread: Some(stderr_thread),
             results: None,
             failed: false,
+            started: false,
         };
         let hello = Hello {
             r#type: "hello",
@@ -445,7 +453,13 @@ impl Controller for ExternalController {
             }
             return Err(f);
         }
-        match self.lines.recv_timeout(self.timeout) {
+        let allowed = if self.started {
+            self.timeout
+        } else {
+            self.timeout.max(STARTUP_GRACE)
+        };
+        self.started = true;
+        match self.lines.recv_timeout(allowed) {
             Ok(Line::Text(text)) => match self.parse(&text) {
                 Ok(out) => Ok(out),
                 Err(why) => Err(self.fail(format!("malformed reply: {why}"), Some(text), false)),
@@ -462,9 +476,12 @@ impl Controller for ExternalController {
             )),
             Err(RecvTimeoutError::Timeout) => Err(self.fail(
                 format!(
-                    "no reply within timeout_ms = {} ms at t = {} s",
+                    "no reply within {} ms at t = {} s (timeout_ms = {} ms; the first reply may \
+                     take at least {} s, the program's start)",
+                    allowed.as_millis(),
+                    input.t,
                     self.timeout.as_millis(),
-                    input.t
+                    STARTUP_GRACE.as_secs()
                 ),
                 None,
                 false,

@@ -113,7 +113,6 @@ pub fn run_indices(
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(workers.threads)
         .start_handler(|_| crate::render::keep_contexts_on_this_thread())
-        .exit_handler(|_| crate::render::release_kept_contexts())
         .build()
         .map_err(|source| SweepError::Threads {
             threads: workers.threads,
@@ -129,6 +128,11 @@ pub fn run_indices(
             })
             .collect()
     });
+    // Drop the kept devices on their own threads and wait for it: a pool's threads end
+    // after the pool is dropped, so an exit handler could still be tearing a device down
+    // while the process exits (the software Vulkan driver then crashes, about one sweep in
+    // six here).
+    pool.broadcast(|_| crate::render::release_kept_contexts());
     rows.sort_by_key(|r| r.index);
     Ok(rows)
 }

@@ -89,7 +89,12 @@ fn the_external_example_matches_the_built_in_pid() {
     // The full pipeline: rendered cameras, the extractor, the rapier plant.
     let base = sets(&["duration=4", "controller.kind=pid"]);
     let builtin = scenario("paper-fig5", &base);
-    let mut ext = sets(&["duration=4", "controller.kind=external"]);
+    // A generous per-reply timeout: the test machine may be busy with other tests.
+    let mut ext = sets(&[
+        "duration=4",
+        "controller.kind=external",
+        "controller.timeout_ms=20000",
+    ]);
     ext.push(format!(
         "controller.command=[\"python3\", \"{}\"]",
         example().display()
