@@ -22,7 +22,7 @@ use foxglove::messages::{
 use nalgebra::{Isometry3, UnitQuaternion};
 use serde::Serialize;
 
-use crate::config::Scenario;
+use crate::config::{Scenario, TrackShape};
 use crate::geometry::SensorRig;
 use crate::output::log::LogRow;
 use crate::vision::{calib, Features, Vector};
@@ -353,6 +353,34 @@ fn circle_points(center: [f64; 2], radius: f64, z: f64) -> Vec<Point3> {
         .collect()
 }
 
+/// Spacing of the points drawn along a path route, m.
+const ROUTE_STEP: f64 = 0.01;
+
+/// Points of the line the robot follows, in {G}: the circle as today for `shape = "circle"`;
+/// for `shape = "path"` the route sampled every [`ROUTE_STEP`] m along it (closed routes end on
+/// their first point). A route that does not parse (checked at load) draws nothing.
+fn track_points(sc: &Scenario, z: f64) -> Vec<Point3> {
+    if sc.track.shape == TrackShape::Circle {
+        return circle_points(sc.track.center, sc.track.radius, z);
+    }
+    let Ok(route) = sc.track.route() else {
+        return Vec::new();
+    };
+    let len = route.length();
+    let n = ((len / ROUTE_STEP).ceil() as usize).max(1);
+    (0..=n)
+        .map(|k| {
+            let s = if route.closed() && k == n {
+                0.0
+            } else {
+                len * k as f64 / n as f64
+            };
+            let ([x, y], _, _) = route.at(s);
+            Point3 { x, y, z }
+        })
+        .collect()
+}
+
 /// `/scene`: the floor (a thin slab, top at z = 0) and the line path in `world`; the robot
 /// body and the three camera footprints in `robot`, locked to it so they ride along with
 /// `/tf`. Written once at the start: nothing in it changes.
@@ -384,7 +412,7 @@ pub fn scene(sc: &Scenario, rig: &SensorRig) -> SceneUpdate {
             pose: Some(pose_at(0.0, 0.0, 0.0)),
             thickness: sc.track.line_width,
             scale_invariant: false,
-            points: circle_points(sc.track.center, sc.track.radius, 0.001),
+            points: track_points(sc, 0.001),
             color: Some(color([lc[0], lc[1], lc[2], 1.0])),
             ..Default::default()
         }],
@@ -739,6 +767,60 @@ mod tests {
                     "{u} {v}"
                 );
             }
+        }
+    }
+
+    #[test]
+    fn a_path_scenario_draws_its_route_and_a_circle_its_circle() {
+        // The oval: two 2 m straights and two half circles of 0.8 m radius.
+        let mut sc = Scenario::default();
+        sc.track.shape = TrackShape::Path;
+        sc.track.path =
+            "M 1.5 1.2 L 3.5 1.2 A 0.8 0.8 0 0 1 3.5 2.8 L 1.5 2.8 A 0.8 0.8 0 0 1 1.5 1.2 Z"
+                .to_string();
+        sc.track.closed = true;
+        let line_of = |sc: &Scenario| {
+            let s = scene(sc, &rig());
+            let e = s.entities.iter().find(|e| e.id == "line").unwrap();
+            e.lines[0].points.clone()
+        };
+        let pts = line_of(&sc);
+        let route = sc.track.route().unwrap();
+        let len = 4.0 + 2.0 * std::f64::consts::PI * 0.8;
+        assert!((route.length() - len).abs() < 1e-6, "{}", route.length());
+        assert!(pts.len() > 900, "{} points", pts.len());
+        // Every point lies on the oval, starts at its start and closes the loop.
+        for p in &pts {
+            let n = route.nearest([p.x, p.y]);
+            assert!(
+                n.cross_track.abs() < 1e-9,
+                "{p:?} off the route by {}",
+                n.cross_track
+            );
+            assert_eq!(p.z, 0.001);
+        }
+        let (a, b) = (&pts[0], pts.last().unwrap());
+        assert_eq!((a.x, a.y), (1.5, 1.2));
+        assert_eq!((b.x, b.y), (a.x, a.y));
+        // The drawing spans the oval, not the default circle.
+        let xmax = pts.iter().map(|p| p.x).fold(f64::MIN, f64::max);
+        let ymax = pts.iter().map(|p| p.y).fold(f64::MIN, f64::max);
+        assert!(
+            (xmax - 4.3).abs() < 1e-3 && (ymax - 2.8).abs() < 1e-9,
+            "{xmax} {ymax}"
+        );
+        // Consecutive points are at most a step apart along the line.
+        for w in pts.windows(2) {
+            let d = (w[1].x - w[0].x).hypot(w[1].y - w[0].y);
+            assert!(d <= ROUTE_STEP + 1e-9, "{d}");
+        }
+        // A circle track keeps its 257-point circle.
+        let circle = line_of(&Scenario::default());
+        let d = Scenario::default();
+        assert_eq!(circle.len(), 257);
+        for p in &circle {
+            let r = (p.x - d.track.center[0]).hypot(p.y - d.track.center[1]);
+            assert!((r - d.track.radius).abs() < 1e-9);
         }
     }
 
