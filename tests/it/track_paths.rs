@@ -249,3 +249,88 @@ fn frames_check_passes_on_the_figure_eight_goldens() {
     );
     assert_eq!(stdout.matches(": Pass").count(), 8, "{stdout}");
 }
+
+/// Runs the demo-fork course (rendered ideal cameras, the shipped Python program over the
+/// Pixy2 protocol, kinematic plant) into `dir`; returns the summary and `controller.log`.
+fn demo_fork(
+    sets: &[&str],
+    dir: &std::path::Path,
+) -> (pixytrack::output::summary::Summary, String) {
+    let sc = load("demo-fork", sets);
+    let opts = RunOptions {
+        out_dir: Some(dir.to_path_buf()),
+        plots: false,
+        video: None,
+        ..RunOptions::in_memory()
+    };
+    let s = run(&sc, &opts, |_| {}).unwrap().summary;
+    let clog = std::fs::read_to_string(dir.join("controller.log")).unwrap_or_default();
+    eprintln!(
+        "demo-fork {sets:?}: outcome {} laps {} progress {:.3} m rms cross-track {:.4} m max {:.4} m time per lap {:?}\n{clog}",
+        s.outcome, s.laps, s.progress, s.rms_cross_track, s.max_cross_track, s.time_per_lap
+    );
+    (s, clog)
+}
+
+#[test]
+fn the_demo_fork_barcode_selects_the_routes_branch() {
+    let have_python = std::process::Command::new("python3")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !have_python {
+        crate::skip::cannot_run(
+            "the_demo_fork_barcode_selects_the_routes_branch",
+            "python3 is not installed",
+        );
+        return;
+    }
+    let sc = load("demo-fork", &[]);
+    let svg = std::fs::read_to_string(root().join("assets/tracks/demo-fork.svg")).unwrap();
+    assert!(svg.contains(&format!(" d=\"{}\"", sc.track.path)));
+    let route = sc.track.route().unwrap();
+    let n = route.nearest([sc.robot.start.x, sc.robot.start.y]);
+    assert!(n.cross_track.abs() < 1e-6, "start {n:?}");
+    // The barcode is beside the line (0.12 m to the right), before the fork at (2.2, 1.2).
+    let b = &sc.floor.barcodes[0];
+    let nb = route.nearest(b.center);
+    assert!((nb.cross_track + 0.12).abs() < 1e-9, "{nb:?}");
+
+    let dir = tempfile::tempdir().unwrap();
+    // The program reads the code and asks for the left turn: a lap on the route's branch.
+    let (s, clog) = demo_fork(&[], &dir.path().join("barcodes"));
+    assert_eq!(s.outcome, "ok", "{clog}");
+    assert!(
+        clog.contains("barcode 1: next turn 90 deg"),
+        "the barcode was not read: {clog}"
+    );
+    assert!(s.laps >= 1, "laps {} progress {:.3} m", s.laps, s.progress);
+    // The branches are 0.4 m apart: a robot on the straight branch would be 0.4 m off.
+    assert!(
+        s.max_cross_track < 0.1,
+        "max cross-track {}",
+        s.max_cross_track
+    );
+
+    // The control: the plain line follower ignores the code; the line program's default
+    // turn (straight ahead) takes the straight branch, 0.4 m off the route.
+    let plain = root().join("python/line_follow.py").display().to_string();
+    let cmd = format!(
+        "controller.command={}",
+        serde_json::to_string(&[
+            "python3",
+            &plain,
+            "--speed",
+            "0.5",
+            "--intersection-speed",
+            "0.3"
+        ])
+        .unwrap()
+    );
+    let (c, _) = demo_fork(&["duration=12", &cmd], &dir.path().join("plain"));
+    assert!(
+        c.max_cross_track > 0.3,
+        "without the barcode the robot still took the left branch: max cross-track {}",
+        c.max_cross_track
+    );
+}
