@@ -1,7 +1,8 @@
 //! Tracks of any shape: the shipped paths load, match their pictures, are painted where the
 //! route runs, the circle given as a path gives the circle's own true errors, and each shipped
 //! track is lapped by the PID baseline (the paper's SMC is run on each and its numbers
-//! recorded, whatever they are).
+//! recorded, whatever they are), and on the demo-fork course a floor barcode read by a Pixy2
+//! program selects the route's branch at the fork.
 
 use std::path::PathBuf;
 
