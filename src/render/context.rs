@@ -132,9 +132,7 @@ impl fmt::Display for AdapterInfo {
     }
 }
 
-/// The one GPU context of a process: device and queue of the chosen adapter. Cloning it
-/// shares the same device and queue.
-#[derive(Clone)]
+/// The one GPU context of a process: device and queue of the chosen adapter.
 pub struct GpuContext {
     /// Kept alive for the lifetime of the device.
     _instance: wgpu::Instance,
@@ -233,59 +231,10 @@ fn enumerate(instance: &wgpu::Instance, backends: wgpu::Backends) -> Vec<wgpu::A
     pollster::block_on(instance.enumerate_adapters(backends))
 }
 
-thread_local! {
-    /// The contexts this thread keeps (see [`keep_contexts_on_this_thread`]), one per
-    /// adapter preference; `None` while it keeps none.
-    static KEPT: std::cell::RefCell<Option<Vec<(AdapterPreference, GpuContext)>>> =
-        const { std::cell::RefCell::new(None) };
-}
-
-/// From now on this thread keeps every GPU context it creates and hands it out again to its
-/// later [`GpuContext::new`] calls for the same preference, until
-/// [`release_kept_contexts`]: for sweep workers, which run many scenarios one after the
-/// other, so that the instance, adapter and device are set up once per worker instead of once
-/// per run. Nothing a run renders carries over: each run makes its own textures, buffers and
-/// pipelines on the device, and drops them when it ends.
-pub fn keep_contexts_on_this_thread() {
-    KEPT.with(|k| {
-        k.borrow_mut().get_or_insert_with(Vec::new);
-    });
-}
-
-/// Drops the contexts this thread kept and stops keeping new ones.
-pub fn release_kept_contexts() {
-    KEPT.with(|k| k.borrow_mut().take());
-}
-
 impl GpuContext {
-    /// Creates the context for `preference` (or, on a thread that keeps its contexts, see
-    /// [`keep_contexts_on_this_thread`], shares the one it made before). Fails with one clear
-    /// line when no adapter fits, naming the Debian packages of the software drivers.
+    /// Creates the context for `preference`. Fails with one clear line when no adapter fits,
+    /// naming the Debian packages of the software drivers.
     pub fn new(preference: AdapterPreference) -> Result<Self, RenderError> {
-        let kept = KEPT.with(|k| {
-            k.borrow().as_ref().map(|v| {
-                v.iter()
-                    .find(|(p, _)| *p == preference)
-                    .map(|(_, c)| c.clone())
-            })
-        });
-        match kept {
-            // Not keeping: a new context every time.
-            None => Self::create(preference),
-            Some(Some(ctx)) => Ok(ctx),
-            Some(None) => {
-                let ctx = Self::create(preference)?;
-                KEPT.with(|k| {
-                    if let Some(v) = k.borrow_mut().as_mut() {
-                        v.push((preference, ctx.clone()));
-                    }
-                });
-                Ok(ctx)
-            }
-        }
-    }
-
-    fn create(preference: AdapterPreference) -> Result<Self, RenderError> {
         quiet_xdg_runtime_dir();
         let (instance, adapter) = pick_adapter(preference)?;
         let wgpu_info = adapter.get_info();

@@ -40,8 +40,8 @@ pub use camera::{
     Overlay, OverlayBlend, OverlayShape, OverviewCamera, OverviewPlacement, PixyCamera,
 };
 pub use context::{
-    keep_contexts_on_this_thread, max_texture_side, release_kept_contexts, AdapterInfo,
-    AdapterPreference, GpuContext, ADAPTER_ENV, SOFTWARE_DRIVER_PACKAGES,
+    max_texture_side, AdapterInfo, AdapterPreference, GpuContext, ADAPTER_ENV,
+    SOFTWARE_DRIVER_PACKAGES,
 };
 pub use floor::{build_mips, mip_level_count, FloorImage, FloorSpec, TexelRect, MAX_TEXELS};
 pub use obstacles::ObstacleDraw;

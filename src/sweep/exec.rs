@@ -1,6 +1,7 @@
 //! Running a sweep's runs: one at a time ([`run_one`], which never fails) and in parallel on a
-//! pool of at most one worker thread per run ([`run_indices`]). Each worker opens the GPU
-//! device once and keeps it for all its runs ([`crate::render::keep_contexts_on_this_thread`]).
+//! pool of at most one worker thread per run ([`run_indices`]). Each run opens and closes its
+//! own GPU device: keeping one device per worker thread crashed the software Vulkan driver in
+//! about one sweep in twelve under load, so it was taken out again.
 
 use std::num::NonZeroUsize;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -108,11 +109,8 @@ pub fn run_indices(
     opts: &RunOptions,
     tick: &(dyn Fn() + Sync),
 ) -> Result<Vec<RunRow>, SweepError> {
-    // Each worker sets up its GPU device once and reuses it for all its runs (a run's
-    // textures, buffers and pipelines are its own): same frames, less set-up per run.
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(workers.threads)
-        .start_handler(|_| crate::render::keep_contexts_on_this_thread())
         .build()
         .map_err(|source| SweepError::Threads {
             threads: workers.threads,
@@ -128,11 +126,6 @@ pub fn run_indices(
             })
             .collect()
     });
-    // Drop the kept devices on their own threads and wait for it: a pool's threads end
-    // after the pool is dropped, so an exit handler could still be tearing a device down
-    // while the process exits (the software Vulkan driver then crashes, about one sweep in
-    // six here).
-    pool.broadcast(|_| crate::render::release_kept_contexts());
     rows.sort_by_key(|r| r.index);
     Ok(rows)
 }
