@@ -247,11 +247,38 @@ pub fn trajectory(
     radius: f64,
     title: &str,
 ) -> Result<(), OutputError> {
+    let pts = rows.iter().flat_map(|r| [[r.x, r.y], [r.x_cam, r.y_cam]]);
+    let view = square_view(pts, center, radius);
+    trajectory_chart(path, rows, title, view, |chart| {
+        let circle = circle_points(center, radius);
+        chart
+            .draw_series(LineSeries::new(circle, BLACK.stroke_width(1)))
+            .map_err(|e| plot_err(path, e))?
+            .label("reference circle")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+        Ok(())
+    })
+}
+
+/// The x-y chart of a trajectory plot.
+type XyChart<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// A trajectory plot: the track drawn by `track`, then the robot centre and O_cam over it,
+/// in the square view `(cx, cy, span)` (m).
+fn trajectory_chart(
+    path: &Path,
+    rows: &Trace,
+    title: &str,
+    (cx, cy, span): (f64, f64, f64),
+    track: impl FnOnce(&mut XyChart<'_, '_>) -> Result<(), OutputError>,
+) -> Result<(), OutputError> {
     register_font();
     let root = BitMapBackend::new(path, (800, 800)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-    let pts = rows.iter().flat_map(|r| [[r.x, r.y], [r.x_cam, r.y_cam]]);
-    let (cx, cy, span) = square_view(pts, center, radius);
     let mut chart = ChartBuilder::on(&root)
         .caption(format!("{title}: trajectory"), ("sans-serif", 24))
         .margin(15)
@@ -268,12 +295,7 @@ pub fn trajectory(
         .y_desc("y (m)")
         .draw()
         .map_err(|e| plot_err(path, e))?;
-    let circle = circle_points(center, radius);
-    chart
-        .draw_series(LineSeries::new(circle, BLACK.stroke_width(1)))
-        .map_err(|e| plot_err(path, e))?
-        .label("reference circle")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    track(&mut chart)?;
     chart
         .draw_series(LineSeries::new(
             rows.iter().map(|r| (r.x, r.y)),
@@ -331,71 +353,25 @@ pub fn trajectory_on_path(
     lines: &[Vec<(f64, f64)>],
     title: &str,
 ) -> Result<(), OutputError> {
-    register_font();
-    let root = BitMapBackend::new(path, (800, 800)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
     let pts = rows
         .iter()
         .flat_map(|r| [[r.x, r.y], [r.x_cam, r.y_cam]])
         .chain(lines.iter().flatten().map(|&(x, y)| [x, y]));
     let axis = |k: usize| range(pts.clone().map(move |p| p[k]));
     let ((x0, x1), (y0, y1)) = (axis(0), axis(1));
-    let (cx, cy, span) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0, (x1 - x0).max(y1 - y0));
-    let mut chart = ChartBuilder::on(&root)
-        .caption(format!("{title}: trajectory"), ("sans-serif", 24))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(60)
-        .build_cartesian_2d(
-            cx - 0.5 * span..cx + 0.5 * span,
-            cy - 0.5 * span..cy + 0.5 * span,
-        )
-        .map_err(|e| plot_err(path, e))?;
-    chart
-        .configure_mesh()
-        .x_desc("x (m)")
-        .y_desc("y (m)")
-        .draw()
-        .map_err(|e| plot_err(path, e))?;
-    for (k, line) in lines.iter().enumerate() {
-        let s = chart
-            .draw_series(LineSeries::new(line.iter().copied(), BLACK.stroke_width(1)))
-            .map_err(|e| plot_err(path, e))?;
-        if k == 0 {
-            s.label("painted path")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    let view = ((x0 + x1) / 2.0, (y0 + y1) / 2.0, (x1 - x0).max(y1 - y0));
+    trajectory_chart(path, rows, title, view, |chart| {
+        for (k, line) in lines.iter().enumerate() {
+            let s = chart
+                .draw_series(LineSeries::new(line.iter().copied(), BLACK.stroke_width(1)))
+                .map_err(|e| plot_err(path, e))?;
+            if k == 0 {
+                s.label("painted path")
+                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+            }
         }
-    }
-    chart
-        .draw_series(LineSeries::new(
-            rows.iter().map(|r| (r.x, r.y)),
-            BLUE.stroke_width(2),
-        ))
-        .map_err(|e| plot_err(path, e))?
-        .label("robot centre")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
-    chart
-        .draw_series(LineSeries::new(
-            rows.iter().map(|r| (r.x_cam, r.y_cam)),
-            RED.stroke_width(2),
-        ))
-        .map_err(|e| plot_err(path, e))?
-        .label("tracking point O_cam")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-    if let Some(r) = rows.iter().next() {
-        chart
-            .draw_series(std::iter::once(Circle::new((r.x, r.y), 5, BLUE.filled())))
-            .map_err(|e| plot_err(path, e))?;
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(|e| plot_err(path, e))?;
-    root.present().map_err(|e| plot_err(path, e))?;
-    Ok(())
+        Ok(())
+    })
 }
 
 /// One named, coloured series of (t, value) points.
