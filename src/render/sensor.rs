@@ -332,6 +332,15 @@ pub struct ExposeInput<'a> {
     pub seed: u64,
 }
 
+/// One colour channel of the pass-1 picture: sample (x, y) is `px[(y * width + x) * step +
+/// offset]`.
+#[derive(Debug, Clone, Copy)]
+struct Plane<'p> {
+    px: &'p [u8],
+    step: usize,
+    offset: usize,
+}
+
 /// One camera's exposure, prepared once per frame: the sub-exposure homographies and the
 /// folded light factors. [`Exposer::pixel`] is the one definition of a raw sample that both
 /// the full raw frame ([`expose`]) and the working image ([`expose_working`]) take, so they
@@ -414,15 +423,32 @@ impl<'a> Exposer<'a> {
     /// i + 0.5; clamped to the edge).
     #[inline(always)]
     fn sample(&self, u: f32, v: f32, ch: usize) -> f32 {
+        self.sample_plane(self.channel(ch), u, v)
+    }
+
+    /// Channel `ch` of the pass-1 picture as a [`Plane`].
+    #[inline(always)]
+    fn channel(&self, ch: usize) -> Plane<'a> {
+        Plane {
+            px: self.px,
+            step: 4,
+            offset: ch,
+        }
+    }
+
+    /// [`Self::sample`] from one channel laid out as `plane`.
+    #[inline(always)]
+    fn sample_plane(&self, plane: Plane<'_>, u: f32, v: f32) -> f32 {
+        let Plane { px, step, offset } = plane;
         let x = (u - 0.5).clamp(0.0, self.lim[0]);
         let y = (v - 0.5).clamp(0.0, self.lim[1]);
         let (x0, y0) = (x as usize, y as usize);
         let (x1, y1) = ((x0 + 1).min(self.pw - 1), (y0 + 1).min(self.ph - 1));
         let (fx, fy) = (x - x0 as f32, y - y0 as f32);
         // One bounds check for the four texels: (x0, y0) .. (x1, y1).
-        let i00 = (y0 * self.pw + x0) * 4 + ch;
-        let (dx, dy) = ((x1 - x0) * 4, (y1 - y0) * self.pw * 4);
-        let quad = &self.px[i00..=i00 + dx + dy];
+        let i00 = (y0 * self.pw + x0) * step + offset;
+        let (dx, dy) = ((x1 - x0) * step, (y1 - y0) * self.pw * step);
+        let quad = &px[i00..=i00 + dx + dy];
         let (a, b) = (f32::from(quad[0]), f32::from(quad[dx]));
         let (c, d) = (f32::from(quad[dy]), f32::from(quad[dx + dy]));
         let top = a + (b - a) * fx;
@@ -454,12 +480,65 @@ impl<'a> Exposer<'a> {
 
     /// For each ray of `rays`, the sum over the sub-exposures `hs` of its samples of channel
     /// `ch`, into `acc` (summed in the order of `hs`, as [`Self::pixel`] does).
+    ///
+    /// The same arithmetic as [`Self::sample_along`], in batches of [`BATCH`] rays split into
+    /// three loops (positions, texel loads, interpolation) so that the first and the last
+    /// run on vector registers; every operation and its order per sample are unchanged, so
+    /// the sums are bit for bit those of the plain loop.
     #[inline(always)]
-    fn accumulate(&self, rays: &[[f32; 2]], hs: &[[f32; 9]], ch: usize, acc: &mut [f32]) {
+    fn accumulate(&self, plane: Plane<'_>, rays: &[[f32; 2]], hs: &[[f32; 9]], acc: &mut [f32]) {
         acc.fill(0.0);
+        let Plane { px, step, offset } = plane;
+        let n = rays.len().min(acc.len());
+        let whole = n - n % BATCH;
+        let (rays, acc) = (&rays[..n], &mut acc[..n]);
+        let (pw, ph) = (self.pw, self.ph);
+        let [xmax, ymax] = self.lim;
         for m in hs {
-            for (a, &[rx, ry]) in acc.iter_mut().zip(rays) {
-                *a += self.sample_along(m, rx, ry, ch);
+            for (accs, rs) in acc[..whole]
+                .chunks_exact_mut(BATCH)
+                .zip(rays[..whole].chunks_exact(BATCH))
+            {
+                let mut xi = [0i32; BATCH];
+                let mut yi = [0i32; BATCH];
+                let mut fx = [0f32; BATCH];
+                let mut fy = [0f32; BATCH];
+                for j in 0..BATCH {
+                    let [rx, ry] = rs[j];
+                    let qz = m[6] * rx + m[7] * ry + m[8];
+                    let qx = m[0] * rx + m[1] * ry + m[2];
+                    let qy = m[3] * rx + m[4] * ry + m[5];
+                    let x = (qx / qz - 0.5).clamp(0.0, xmax);
+                    let y = (qy / qz - 0.5).clamp(0.0, ymax);
+                    // 0 <= x <= xmax (or NaN, which both casts take to 0): as `as usize`.
+                    xi[j] = x as i32;
+                    yi[j] = y as i32;
+                    fx[j] = x - xi[j] as f32;
+                    fy[j] = y - yi[j] as f32;
+                }
+                let mut q = [[0f32; BATCH]; 4];
+                for j in 0..BATCH {
+                    let (x0, y0) = (xi[j] as usize, yi[j] as usize);
+                    let (x1, y1) = ((x0 + 1).min(pw - 1), (y0 + 1).min(ph - 1));
+                    let i00 = (y0 * pw + x0) * step + offset;
+                    let (dx, dy) = ((x1 - x0) * step, (y1 - y0) * pw * step);
+                    let quad = &px[i00..=i00 + dx + dy];
+                    q[0][j] = f32::from(quad[0]);
+                    q[1][j] = f32::from(quad[dx]);
+                    q[2][j] = f32::from(quad[dy]);
+                    q[3][j] = f32::from(quad[dx + dy]);
+                }
+                for j in 0..BATCH {
+                    let top = q[0][j] + (q[1][j] - q[0][j]) * fx[j];
+                    let bot = q[2][j] + (q[3][j] - q[2][j]) * fx[j];
+                    accs[j] += top + (bot - top) * fy[j];
+                }
+            }
+            for (a, &[rx, ry]) in acc[whole..].iter_mut().zip(&rays[whole..]) {
+                let qz = m[6] * rx + m[7] * ry + m[8];
+                let qx = m[0] * rx + m[1] * ry + m[2];
+                let qy = m[3] * rx + m[4] * ry + m[5];
+                *a += self.sample_plane(plane, qx / qz, qy / qz);
             }
         }
     }
@@ -494,6 +573,9 @@ impl<'a> Exposer<'a> {
         round_u8(v)
     }
 }
+
+/// Rays per batch of [`Exposer::accumulate`]: eight f32 lanes.
+const BATCH: usize = 8;
 
 /// `v.round().clamp(0.0, 255.0) as u8` (halves away from zero, NaN to 0) without the
 /// library call `round` is on the baseline x86-64 target.
@@ -638,6 +720,13 @@ pub fn expose_working(
         return None;
     }
     let ex = Exposer::new(geom, view, picture, input, |r| r % 4 < 2);
+    // Only greens are read: a plane of them is a quarter of the picture for the caches.
+    let greens: Vec<u8> = picture.as_raw().iter().skip(1).step_by(4).copied().collect();
+    let green = Plane {
+        px: &greens,
+        step: 1,
+        offset: 0,
+    };
     let mut out = vec![0u8; WORKING_WIDTH * WORKING_HEIGHT];
     out.par_chunks_mut(WORKING_WIDTH)
         .enumerate()
@@ -648,8 +737,8 @@ pub fn expose_working(
             let rays = &geom.green_rays[r * 2 * HALF..(r + 1) * 2 * HALF];
             let (ht, hb) = (ex.row_homs(top), ex.row_homs(bottom));
             let mut acc = [[0f32; HALF]; 2];
-            ex.accumulate(&rays[..HALF], ht, 1, &mut acc[0]);
-            ex.accumulate(&rays[HALF..], hb, 1, &mut acc[1]);
+            ex.accumulate(green, &rays[..HALF], ht, &mut acc[0]);
+            ex.accumulate(green, &rays[HALF..], hb, &mut acc[1]);
             for j in 0..HALF {
                 line[2 * j] = ex.finish(2 * j, bottom, acc[1][j], hb.len());
                 line[2 * j + 1] = ex.finish(2 * j + 1, top, acc[0][j], ht.len());
