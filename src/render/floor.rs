@@ -63,6 +63,16 @@ impl TexelRect {
     }
 
     /// The rectangle of the next (half-size) mip level that depends on this one.
+    /// The rectangle cut to a `w` x `h` image.
+    fn clamped(&self, w: u32, h: u32) -> TexelRect {
+        TexelRect {
+            x0: self.x0.min(w),
+            y0: self.y0.min(h),
+            x1: self.x1.min(w),
+            y1: self.y1.min(h),
+        }
+    }
+
     fn next_level(&self, w: u32, h: u32) -> TexelRect {
         TexelRect {
             x0: (self.x0 / 2).min(w),
@@ -544,12 +554,19 @@ pub fn mip_level_count(w: u32, h: u32) -> u32 {
 /// The full mip chain of `base` (level 0 is a copy), made with a 2 x 2 box filter in 8-bit
 /// integer arithmetic, so it is the same on every adapter.
 pub fn build_mips(base: &RgbaImage) -> Vec<RgbaImage> {
-    let (w, h) = base.dimensions();
-    let n = mip_level_count(w, h);
-    let mut levels = Vec::with_capacity(n as usize);
+    let mut levels = Vec::with_capacity(mip_level_count(base.width(), base.height()) as usize);
     levels.push(base.clone());
+    levels.extend(build_mips_above(base));
+    levels
+}
+
+/// The mip levels above level 0 of [`build_mips`] (level 1 first), without a copy of `base`.
+pub fn build_mips_above(base: &RgbaImage) -> Vec<RgbaImage> {
+    let (w, h) = base.dimensions();
+    let n = mip_level_count(w, h) as usize;
+    let mut levels: Vec<RgbaImage> = Vec::with_capacity(n.saturating_sub(1));
     for _ in 1..n {
-        let src = levels.last().expect("level 0 exists");
+        let src = levels.last().unwrap_or(base);
         let (sw, sh) = src.dimensions();
         let (dw, dh) = ((sw / 2).max(1), (sh / 2).max(1));
         let mut dst = RgbaImage::new(dw, dh);
@@ -569,30 +586,41 @@ pub fn build_mips(base: &RgbaImage) -> Vec<RgbaImage> {
 }
 
 /// Copies `rect` of `base` into level 0 of `levels` and recomputes the texels of every
-/// level that depend on it. Returns the changed rectangle per level.
-pub fn update_mips(levels: &mut [RgbaImage], base: &RgbaImage, rect: TexelRect) -> Vec<TexelRect> {
-    let mut out = Vec::with_capacity(levels.len());
-    if levels.is_empty() {
-        return out;
-    }
-    let (w, h) = levels[0].dimensions();
-    let mut r = TexelRect {
-        x0: rect.x0.min(w),
-        y0: rect.y0.min(h),
-        x1: rect.x1.min(w),
-        y1: rect.y1.min(h),
+/// level that depend on it. Returns the changed rectangle per level. (The renderer keeps no
+/// level 0 and calls [`update_mips_above`]; this full-chain form is the tests' reference.)
+#[cfg(test)]
+fn update_mips(levels: &mut [RgbaImage], base: &RgbaImage, rect: TexelRect) -> Vec<TexelRect> {
+    let Some((level0, above)) = levels.split_first_mut() else {
+        return Vec::new();
     };
+    let (w, h) = level0.dimensions();
+    let r = rect.clamped(w, h);
     for j in r.y0..r.y1 {
         for i in r.x0..r.x1 {
-            levels[0].put_pixel(i, j, *base.get_pixel(i, j));
+            level0.put_pixel(i, j, *base.get_pixel(i, j));
         }
     }
+    update_mips_above(above, level0, r)
+}
+
+/// Recomputes the texels of the levels above level 0 (`above`, level 1 first, as
+/// [`build_mips_above`] makes them) that depend on the texels `rect` of `base`, level 0
+/// itself. Returns the changed rectangle per level, level 0 (`rect` clamped to `base`) first.
+pub fn update_mips_above(
+    above: &mut [RgbaImage],
+    base: &RgbaImage,
+    rect: TexelRect,
+) -> Vec<TexelRect> {
+    let mut out = Vec::with_capacity(above.len() + 1);
+    let (w, h) = base.dimensions();
+    let mut r = rect.clamped(w, h);
     out.push(r);
-    for k in 1..levels.len() {
-        let (lw, lh) = levels[k].dimensions();
+    for k in 0..above.len() {
+        let (lw, lh) = above[k].dimensions();
         r = r.next_level(lw, lh);
-        let (before, after) = levels.split_at_mut(k);
-        downsample_into(&before[k - 1], &mut after[0], r);
+        let (before, after) = above.split_at_mut(k);
+        let src = before.last().unwrap_or(base);
+        downsample_into(src, &mut after[0], r);
         out.push(r);
     }
     out
@@ -799,6 +827,14 @@ mod tests {
         update_mips(&mut levels, &img.rgba, rect);
         let full = build_mips(&img.rgba);
         assert_eq!(levels, full);
+        // The same without a copy of level 0.
+        let mut img = small_track();
+        let mut above = build_mips_above(&img.rgba);
+        assert_eq!(above[..], build_mips(&img.rgba)[1..]);
+        let rect = img.paint_disc([0.12, 0.3], 0.04, [10, 90, 40], 0.6);
+        let rects = update_mips_above(&mut above, &img.rgba, rect);
+        assert_eq!(rects.len(), above.len() + 1);
+        assert_eq!(above[..], build_mips(&img.rgba)[1..]);
     }
 
     #[test]

@@ -12,7 +12,7 @@ use super::camera::{
     Overlay, OverlayBlend, OverlayShape, OverviewCamera, OverviewPlacement, PixyCamera,
 };
 use super::context::{AdapterInfo, AdapterPreference, GpuContext};
-use super::floor::{build_mips, update_mips, FloorImage, FloorSpec, TexelRect};
+use super::floor::{build_mips_above, update_mips_above, FloorImage, FloorSpec, TexelRect};
 use super::readback::{ReadbackError, ReadbackLayout};
 use super::robot::{body_mesh, footprint_mesh, MeshVertex, RobotDraw};
 use super::{shaders, RenderError};
@@ -98,9 +98,12 @@ impl OverlayInstance {
 
 struct FloorGpu {
     size: [f64; 2],
-    /// CPU mip chain, level 0 = the image; kept for partial updates.
-    levels: Vec<RgbaImage>,
-    /// First CPU level uploaded (levels above the device's texture size limit are skipped).
+    /// CPU mip levels above level 0 (level 1 first), kept for partial updates; level 0 is
+    /// the caller's floor picture, which the renderer does not copy.
+    above: Vec<RgbaImage>,
+    /// Size of every level, texels, level 0 first.
+    dims: Vec<(u32, u32)>,
+    /// First level uploaded (levels above the device's texture size limit are skipped).
     first_level: usize,
     texture: wgpu::Texture,
     /// Texture with the trilinear sampler (views looking straight down).
@@ -645,33 +648,37 @@ impl Renderer {
         spec: &FloorSpec,
         limit: u32,
     ) -> Result<FloorGpu, RenderError> {
-        let levels = build_mips(&spec.image.rgba);
+        let picture = &spec.image.rgba;
+        let above = build_mips_above(picture);
+        let level = |k: usize| if k == 0 { picture } else { &above[k - 1] };
+        let dims: Vec<(u32, u32)> = (0..=above.len()).map(|k| level(k).dimensions()).collect();
         let max = ctx
             .device
             .limits()
             .max_texture_dimension_2d
             .min(limit)
             .max(1);
-        let first_level = levels
+        let first_level = dims
             .iter()
-            .position(|l| l.width() <= max && l.height() <= max)
-            .unwrap_or(levels.len() - 1);
-        let base = &levels[first_level];
+            .position(|&(w, h)| w <= max && h <= max)
+            .unwrap_or(dims.len() - 1);
+        let (base_w, base_h) = dims[first_level];
         let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
             label: Some("floor"),
             size: wgpu::Extent3d {
-                width: base.width(),
-                height: base.height(),
+                width: base_w,
+                height: base_h,
                 depth_or_array_layers: 1,
             },
-            mip_level_count: (levels.len() - first_level) as u32,
+            mip_level_count: (dims.len() - first_level) as u32,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
             format: FLOOR_FORMAT,
             usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
             view_formats: &[],
         });
-        for (k, level) in levels.iter().enumerate().skip(first_level) {
+        for k in first_level..dims.len() {
+            let level = level(k);
             Self::write_floor_rect(
                 ctx,
                 &texture,
@@ -706,7 +713,8 @@ impl Renderer {
         let bind_group_aniso = group(&samplers.anisotropic);
         Ok(FloorGpu {
             size: spec.size,
-            levels,
+            above,
+            dims,
             first_level,
             texture,
             bind_group,
@@ -788,23 +796,21 @@ impl Renderer {
     /// Texel size of the floor texture actually on the GPU, m (larger than the image's when
     /// the image exceeds the device's texture size limit and coarser mip levels are used).
     pub fn floor_texel_size(&self) -> f64 {
-        let used = self.floor.levels[self.floor.first_level].width();
+        let used = self.floor.dims[self.floor.first_level].0;
         self.floor.size[0] / f64::from(used)
     }
 
     /// Caps the floor texture at `max_side` texels per side (to save GPU memory) and
-    /// re-uploads the floor; images larger than that (or than the device allows) use their
-    /// first mip level that fits, see [`Self::floor_texel_size`].
-    pub fn set_floor_texture_limit(&mut self, max_side: u32) -> Result<(), RenderError> {
+    /// re-uploads `floor` (the renderer keeps no copy of the floor picture); images larger
+    /// than that (or than the device allows) use their first mip level that fits, see
+    /// [`Self::floor_texel_size`].
+    pub fn set_floor_texture_limit(
+        &mut self,
+        max_side: u32,
+        floor: &FloorSpec,
+    ) -> Result<(), RenderError> {
         self.floor_limit = max_side.max(1);
-        let spec = FloorSpec {
-            size: self.floor.size,
-            image: FloorImage {
-                metres_per_texel: self.floor.size[0] / f64::from(self.floor.levels[0].width()),
-                rgba: self.floor.levels[0].clone(),
-            },
-        };
-        self.set_floor(&spec)
+        self.set_floor(floor)
     }
 
     /// Sets the colour shown beyond the floor's edge (8-bit RGB).
@@ -831,12 +837,14 @@ impl Renderer {
 
     /// Re-uploads the texels of `rect` from `image` (same size as the current floor), e.g.
     /// after a fault was painted into it, recomputing the mip levels that depend on them.
+    /// Outside `rect`, `image` must hold what the floor holds now (the texels next to `rect`
+    /// enter its coarser levels).
     pub fn update_floor_region(
         &mut self,
         image: &FloorImage,
         rect: TexelRect,
     ) -> Result<(), RenderError> {
-        let cur = self.floor.levels[0].dimensions();
+        let cur = self.floor.dims[0];
         if image.rgba.dimensions() != cur {
             return Err(RenderError::InvalidFloor(format!(
                 "updated floor image is {:?} texels, the floor is {:?}; use set_floor to resize",
@@ -844,15 +852,20 @@ impl Renderer {
                 cur
             )));
         }
-        let rects = update_mips(&mut self.floor.levels, &image.rgba, rect);
+        let rects = update_mips_above(&mut self.floor.above, &image.rgba, rect);
         let device = self.ctx.device.clone();
         scoped(&device, "updating the floor", || {
             for (k, r) in rects.iter().enumerate().skip(self.floor.first_level) {
+                let level = if k == 0 {
+                    &image.rgba
+                } else {
+                    &self.floor.above[k - 1]
+                };
                 Self::write_floor_rect(
                     &self.ctx,
                     &self.floor.texture,
                     (k - self.floor.first_level) as u32,
-                    &self.floor.levels[k],
+                    level,
                     *r,
                 );
             }

@@ -721,7 +721,13 @@ pub fn expose_working(
     }
     let ex = Exposer::new(geom, view, picture, input, |r| r % 4 < 2);
     // Only greens are read: a plane of them is a quarter of the picture for the caches.
-    let greens: Vec<u8> = picture.as_raw().iter().skip(1).step_by(4).copied().collect();
+    let greens: Vec<u8> = picture
+        .as_raw()
+        .iter()
+        .skip(1)
+        .step_by(4)
+        .copied()
+        .collect();
     let green = Plane {
         px: &greens,
         step: 1,

@@ -461,7 +461,7 @@ fn floor_larger_than_the_texture_limit_uses_a_coarser_level() {
     let mut r = Renderer::new(test_preference(), &spec).unwrap();
     assert!((r.floor_texel_size() - 0.004).abs() < 1e-12);
     // 1000 texels do not fit in 512: level 1 (500 x 500, 8 mm texels) is used.
-    r.set_floor_texture_limit(512).unwrap();
+    r.set_floor_texture_limit(512, &spec).unwrap();
     assert!((r.floor_texel_size() - 0.008).abs() < 1e-12);
     let views = r.render_pixy(&cams(on_circle_pose())).unwrap();
     // Still a dark band through the middle of camera 2, centred within 1 px.
