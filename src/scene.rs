@@ -18,7 +18,7 @@ use crate::geometry::{Circle, Pose, SensorRig};
 use crate::render::sensor::{self, CameraPose, ExposeInput, SensorGeometry, SubExposure};
 use crate::render::{
     paint_floor_barcodes, paint_smudge, AdapterInfo, AdapterPreference, FloorImage, FloorSpec,
-    Overlay, OverviewCamera, PixyCamera, RenderError, Renderer, RobotDraw,
+    Overlay, OverviewCamera, PixyCamera, RenderError, Renderer, RobotDraw, TexelRect,
 };
 
 /// The three cameras' frames of one exposure.
@@ -188,15 +188,29 @@ pub type SharedScene = Arc<Mutex<Scene>>;
 /// Floor texels: 1 mm is finer than a Pixy2 pixel at 0.45 m (1.6 mm).
 pub const FLOOR_TEXEL_M: f64 = 0.001;
 
+/// Whether a fault of this kind is painted into the floor picture while it is active.
+fn paints_floor(kind: &FaultKind) -> bool {
+    matches!(
+        kind,
+        FaultKind::LineGap { .. }
+            | FaultKind::LineFade { .. }
+            | FaultKind::FloorObject { .. }
+            | FaultKind::BarcodeSmudge { .. }
+    )
+}
+
 /// Colour of tape or dirt on a lens.
 pub const OCCLUSION_RGB: [u8; 3] = [25, 22, 20];
 
 /// The renderer plus everything needed to turn a pose and a time into images.
 pub struct Scene {
     renderer: Renderer,
-    base_floor: FloorImage,
-    floor_size: [f64; 2],
+    /// The floor picture without faults, kept only when a fault paints the floor (it is
+    /// repainted from this when one starts or ends): 64 MB for the stock 4 m floor.
+    base_floor: Option<FloorImage>,
     applied: Vec<usize>,
+    /// Texels the applied floor faults painted (the union of their rectangles).
+    painted: TexelRect,
     rig: SensorRig,
     circle: Circle,
     /// The track section and its route (for line faults placed along a path).
@@ -240,7 +254,8 @@ impl Scene {
         };
         let mut renderer = Renderer::new(adapter, &spec)?;
         // The picture moves through the floor spec and back: no second copy while uploading.
-        let base_floor = spec.image;
+        let repaints = faults.iter().any(|(_, f)| paints_floor(&f.kind));
+        let base_floor = repaints.then_some(spec.image);
         renderer.set_obstacles(&crate::render::ObstacleDraw::of_scenario(sc));
         let ch = &sc.chassis;
         let robot = RobotDraw {
@@ -272,8 +287,8 @@ impl Scene {
             spare: None,
             renderer,
             base_floor,
-            floor_size,
             applied: Vec::new(),
+            painted: TexelRect::default(),
             rig,
             circle: Circle::from_track(&sc.track),
             track: sc.track.clone(),
@@ -339,21 +354,18 @@ impl Scene {
         let active: Vec<usize> = self
             .faults
             .active(t)
-            .filter(|(_, f)| {
-                matches!(
-                    f.kind,
-                    FaultKind::LineGap { .. }
-                        | FaultKind::LineFade { .. }
-                        | FaultKind::FloorObject { .. }
-                        | FaultKind::BarcodeSmudge { .. }
-                )
-            })
+            .filter(|(_, f)| paints_floor(&f.kind))
             .map(|(i, _)| i)
             .collect();
         if active == self.applied {
             return Ok(());
         }
-        let mut img = self.base_floor.clone();
+        // Kept whenever a fault paints the floor, so whenever `active` can change.
+        let Some(base) = &self.base_floor else {
+            return Ok(());
+        };
+        let mut img = base.clone();
+        let mut painted = TexelRect::default();
         let c = self.circle;
         for &i in &active {
             let (_, f) = self.faults.iter().nth(i).expect("index from iter");
@@ -365,10 +377,17 @@ impl Scene {
                     length,
                 } => match self.line_stretch(at_deg, at_s, at, length) {
                     Stretch::Arc(deg) => {
-                        erase_arc(&mut img, &c, deg, length, self.floor_rgb);
+                        let (_, r) = erase_arc(&mut img, &c, deg, length, self.floor_rgb);
+                        painted = painted.union(&r);
                     }
                     Stretch::Pieces(p) => {
-                        img.paint_path(&p, c.line_width + 2.0 * FLOOR_TEXEL_M, self.floor_rgb, 1.0);
+                        let r = img.paint_path(
+                            &p,
+                            c.line_width + 2.0 * FLOOR_TEXEL_M,
+                            self.floor_rgb,
+                            1.0,
+                        );
+                        painted = painted.union(&r);
                     }
                 },
                 FaultKind::LineFade {
@@ -379,8 +398,9 @@ impl Scene {
                     contrast,
                 } => match self.line_stretch(at_deg, at_s, at, length) {
                     Stretch::Arc(deg) => {
-                        let (a0, a1) = erase_arc(&mut img, &c, deg, length, self.floor_rgb);
-                        img.paint_ring_arc(
+                        let ((a0, a1), r) = erase_arc(&mut img, &c, deg, length, self.floor_rgb);
+                        painted = painted.union(&r);
+                        let r = img.paint_ring_arc(
                             c.center,
                             c.radius,
                             c.line_width,
@@ -389,10 +409,18 @@ impl Scene {
                             self.line_rgb,
                             contrast,
                         );
+                        painted = painted.union(&r);
                     }
                     Stretch::Pieces(p) => {
-                        img.paint_path(&p, c.line_width + 2.0 * FLOOR_TEXEL_M, self.floor_rgb, 1.0);
-                        img.paint_path(&p, c.line_width, self.line_rgb, contrast);
+                        let r = img.paint_path(
+                            &p,
+                            c.line_width + 2.0 * FLOOR_TEXEL_M,
+                            self.floor_rgb,
+                            1.0,
+                        );
+                        painted = painted.union(&r);
+                        let r = img.paint_path(&p, c.line_width, self.line_rgb, contrast);
+                        painted = painted.union(&r);
                     }
                 },
                 FaultKind::FloorObject {
@@ -401,25 +429,28 @@ impl Scene {
                     color,
                     ..
                 } => {
-                    img.paint_rect(
+                    let r = img.paint_rect(
                         [center[0] - 0.5 * size[0], center[1] - 0.5 * size[1]],
                         [center[0] + 0.5 * size[0], center[1] + 0.5 * size[1]],
                         color,
                         1.0,
                     );
+                    painted = painted.union(&r);
                 }
                 FaultKind::BarcodeSmudge { barcode, coverage } => {
                     if let Some(b) = self.barcodes.get(barcode) {
-                        paint_smudge(&mut img, b, coverage, self.line_rgb);
+                        let r = paint_smudge(&mut img, b, coverage, self.line_rgb);
+                        painted = painted.union(&r);
                     }
                 }
                 _ => {}
             }
         }
-        self.renderer.set_floor(&FloorSpec {
-            size: self.floor_size,
-            image: img,
-        })?;
+        // Outside the faults painted before and now, `img` is the floor on the GPU: only
+        // that region is uploaded and its mips recomputed (the same texels as a full upload).
+        self.renderer
+            .update_floor_region(&img, self.painted.union(&painted))?;
+        self.painted = painted;
         self.applied = active;
         Ok(())
     }
@@ -765,9 +796,9 @@ fn erase_arc(
     at_deg: f64,
     length: f64,
     floor: [u8; 3],
-) -> (f64, f64) {
+) -> ((f64, f64), TexelRect) {
     let (a0, a1) = arc(at_deg, length, c.radius);
-    img.paint_ring_arc(
+    let r = img.paint_ring_arc(
         c.center,
         c.radius,
         c.line_width + 2.0 * FLOOR_TEXEL_M,
@@ -776,7 +807,7 @@ fn erase_arc(
         floor,
         1.0,
     );
-    (a0, a1)
+    ((a0, a1), r)
 }
 
 /// The arc of `length` m centred at `at_deg` on a circle of radius `r`: (start, end), rad.
