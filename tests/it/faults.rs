@@ -105,6 +105,37 @@ fn line_gap_removes_the_line_at_its_arc_only() {
     assert_eq!(differing(&w[1], &c[1]), 0);
 }
 
+/// One scene through a gap's window and out of it, with a fade overlapping it: each floor
+/// fault is painted and repainted by uploading only the region it touches, and the views
+/// equal those of fresh scenes (painted from scratch) at every stage.
+#[test]
+fn floor_faults_starting_and_ending_in_one_scene_match_fresh_scenes() {
+    let gap =
+        "[[faults]]\nkind = \"line_gap\"\nat_deg = 90.0\nlength = 0.3\nfrom = 1.0\nto = 2.0\n";
+    let fade = "[[faults]]\nkind = \"line_fade\"\nat_deg = 95.0\nlength = 0.4\ncontrast = 0.3\nfrom = 1.5\nto = 3.0\n";
+    let sc = scenario(&format!("{gap}{fade}"), &[]);
+    let pose = on_circle(90.0);
+    let mut scene = Scene::new(&sc, AdapterPreference::from_env().unwrap()).unwrap();
+    let clean = views(&scenario("", &[]), &pose, 0.0);
+    let only_gap = views(&scenario(gap, &[]), &pose, 1.2);
+    let both = views(&scenario(&format!("{gap}{fade}"), &[]), &pose, 1.7);
+    let only_fade = views(&scenario(fade, &[]), &pose, 2.5);
+    assert!(differing(&only_gap[1], &clean[1]) > 1000, "the gap shows");
+    assert!(differing(&both[1], &only_gap[1]) > 100, "the fade shows");
+    for (t, want, what) in [
+        (0.5, &clean, "before"),
+        (1.2, &only_gap, "gap"),
+        (1.7, &both, "gap and fade"),
+        (2.5, &only_fade, "fade after the gap"),
+        (3.5, &clean, "after both"),
+    ] {
+        let got = scene.render_views(&pose, t, 0).unwrap();
+        for i in 0..3 {
+            assert_eq!(differing(&got[i], &want[i]), 0, "{what}: sensor {}", i + 1);
+        }
+    }
+}
+
 #[test]
 fn fade_object_light_and_noise() {
     let pose = on_circle(200.0);
