@@ -86,9 +86,10 @@ struct ExposurePlan {
 }
 
 /// A sensor-model exposure whose raw frames and video views are made only when asked for:
-/// everything the sensor pass needs (lookup, camera model, pass-1 pictures, plans). Only
-/// exposures without auto exposure or pixel-effect faults are deferred, so making the frame
-/// later changes nothing in the scene and gives the same bytes as making it at once.
+/// everything the sensor pass needs (lookup, camera model, pass-1 pictures, plans, the
+/// pixel-effect faults of the frame). Only exposures without auto exposure or a faulted
+/// motion blur are deferred, so making the frame later changes nothing in the scene and
+/// gives the same bytes as making it at once.
 pub struct DeferredFrame {
     geom: Arc<SensorGeometry>,
     params: CameraParams,
@@ -96,6 +97,7 @@ pub struct DeferredFrame {
     plans: Vec<ExposurePlan>,
     raw_size: [u32; 2],
     exposure_ms: [f64; 3],
+    effects: [PixelEffects; 3],
 }
 
 impl std::fmt::Debug for DeferredFrame {
@@ -142,9 +144,14 @@ impl DeferredFrame {
         }
     }
 
-    /// The full frame: the raw Bayer frames and their video views.
+    /// The full frame: the raw Bayer frames (with the pixel-effect faults) and their video
+    /// views.
     pub fn frame(&self) -> SensorFrame {
-        self.frame_of(std::array::from_fn(|i| self.expose(i)))
+        self.frame_of(std::array::from_fn(|i| {
+            let mut raw = self.expose(i);
+            apply_pixel_effects_raw(&mut raw, self.geom.size, &self.effects[i]);
+            raw
+        }))
     }
 }
 
@@ -698,12 +705,20 @@ impl Scene {
             plans,
             raw_size,
             exposure_ms: used,
+            effects: effects.clone(),
         };
-        let fast = working_only && !p.auto_exposure && effects.iter().all(|f| f.is_identity());
+        // A faulted gain or noise acts sample by sample (the working image's samples get
+        // exactly their raw frame's values); a faulted blur needs the rows in between.
+        let fast = working_only && !p.auto_exposure && effects.iter().all(|f| f.blur < 1.0);
         let t0 = std::time::Instant::now();
         if fast {
-            let working: Option<Vec<Vec<u8>>> =
-                (0..3).map(|i| deferred.expose_working(i)).collect();
+            let working: Option<Vec<Vec<u8>>> = (0..3)
+                .map(|i| {
+                    let mut w = deferred.expose_working(i)?;
+                    apply_pixel_effects_working(&mut w, deferred.geom.size, &effects[i]);
+                    Some(w)
+                })
+                .collect();
             self.sensor_s += t0.elapsed().as_secs_f64();
             if let Some(w) = working.and_then(|w| <[Vec<u8>; 3]>::try_from(w).ok()) {
                 return Ok(WorkingFrame {
@@ -778,6 +793,59 @@ pub fn apply_pixel_effects_raw(raw: &mut [u8], size: [usize; 2], fx: &PixelEffec
             }
         }
         *v = x.round().clamp(0.0, 255.0) as u8;
+    }
+}
+
+/// [`apply_pixel_effects_raw`] without its blur (`fx.blur < 1`), on the working image of a
+/// stock 632 x 416 raw frame of `size` (see [`sensor::expose_working`]): every sample gets
+/// the value it has in the raw frame after the effects. The noise is one seeded stream over
+/// the raw frame in row order, so it is drawn for every raw sample and kept for the working
+/// ones.
+pub fn apply_pixel_effects_working(working: &mut [u8], size: [usize; 2], fx: &PixelEffects) {
+    if fx.is_identity() {
+        return;
+    }
+    let [w, h] = size;
+    let ww = sensor::WORKING_WIDTH;
+    let mut rng = ChaCha8Rng::seed_from_u64(fx.seed);
+    let normal = Normal::new(0.0, fx.sigma.max(0.0)).ok();
+    let noisy = normal.filter(|_| fx.sigma > 0.0);
+    let apply = |v: &mut u8, n: f64| {
+        *v = (f64::from(*v) * fx.gain + n).round().clamp(0.0, 255.0) as u8;
+    };
+    for y in 0..h {
+        let line = &mut working[(y / 4) * ww..(y / 4) * ww + w];
+        // Sensor row 4r holds the greens at odd columns, row 4r + 1 at even ones.
+        let first = match y % 4 {
+            0 => Some(1),
+            1 => Some(0),
+            _ => None,
+        };
+        match (&noisy, first) {
+            (Some(n), Some(f)) => {
+                for x in 0..w {
+                    let d = n.sample(&mut rng);
+                    if x % 2 == f {
+                        apply(&mut line[x], d);
+                    }
+                }
+            }
+            (Some(n), None) => (0..w).for_each(|_| {
+                n.sample(&mut rng);
+            }),
+            (None, Some(f)) => line
+                .iter_mut()
+                .skip(f)
+                .step_by(2)
+                .for_each(|v| apply(v, 0.0)),
+            (None, None) => {}
+        }
+    }
+    for line in working.chunks_exact_mut(ww) {
+        let (even, odd) = (line[w - 2], line[w - 1]);
+        for (c, o) in line.iter_mut().enumerate().skip(w) {
+            *o = if c % 2 == 1 { odd } else { even };
+        }
     }
 }
 

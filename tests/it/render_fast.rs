@@ -3,7 +3,7 @@
 //! working images must be byte-identical to capturing the full raw frame
 //! (`WorkingImage::from_bayer` of `Scene::render_frame`), and its deferred full frame must be
 //! the full frame itself, with motion blur, the rolling shutter, noise, the lamp, lens
-//! overlays (occlusion, glare) and auto exposure.
+//! overlays (occlusion, glare), the faulted gain, noise and light level, and auto exposure.
 
 use crate::render_common::*;
 use nalgebra::Isometry3;
@@ -105,6 +105,20 @@ fn working_images_match_with_overlays_lamp_and_long_exposure() {
         ],
     );
     assert_eq!(compare(&sc, 3), 3);
+}
+
+#[test]
+fn working_images_match_with_faulted_noise_gain_and_light() {
+    // Gain and noise act sample by sample: the fast path, its samples equal to the raw
+    // frame's after the effects, and the deferred full frame with them.
+    let faults =
+        "[[faults]]\nkind = \"camera_noise\"\nsensor = \"all\"\nsigma = 12.0\ngain = 1.3\n\
+                  [[faults]]\nkind = \"camera_noise\"\nsensor = 2\nsigma = 5.0\n\
+                  [[faults]]\nkind = \"light_level\"\nlevel = 0.4\n";
+    assert_eq!(compare(&scenario(faults, &[]), 3), 3);
+    // A faulted motion blur averages rows the working image does not hold: the full path.
+    let blur = "[[faults]]\nkind = \"camera_noise\"\nsensor = 1\nsigma = 2.0\nblur = 6.0\n";
+    assert_eq!(compare(&scenario(blur, &[]), 2), 0);
 }
 
 #[test]
