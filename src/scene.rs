@@ -823,10 +823,10 @@ pub fn apply_pixel_effects_working(working: &mut [u8], size: [usize; 2], fx: &Pi
         };
         match (&noisy, first) {
             (Some(n), Some(f)) => {
-                for x in 0..w {
+                for (x, v) in line.iter_mut().enumerate() {
                     let d = n.sample(&mut rng);
                     if x % 2 == f {
-                        apply(&mut line[x], d);
+                        apply(v, d);
                     }
                 }
             }
