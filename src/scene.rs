@@ -581,11 +581,12 @@ impl Scene {
     }
 
     /// The exposure of [`Self::render_frame`] for the line programs: with a sensor model on
-    /// the stock 632 x 416 sensor, no auto exposure and no pixel-effect fault active, only the
+    /// the stock 632 x 416 sensor, no auto exposure and no faulted motion blur, only the
     /// samples each grabber reads are computed ([`sensor::expose_working`], byte-identical to
     /// capturing the full raw frame), and the raw frames and video views are made only when
-    /// [`WorkingFrame::full`] asks for them. Otherwise the full frame is made at once and
-    /// `working` is `None`.
+    /// [`WorkingFrame::full`] asks for them; a faulted gain, noise or light level is applied
+    /// to those samples ([`apply_pixel_effects_working`]). Otherwise the full frame is made at
+    /// once and `working` is `None`.
     pub fn render_working(
         &mut self,
         chassis_at: &dyn Fn(f64) -> Isometry3<f64>,
@@ -712,13 +713,17 @@ impl Scene {
         let fast = working_only && !p.auto_exposure && effects.iter().all(|f| f.blur < 1.0);
         let t0 = std::time::Instant::now();
         if fast {
-            let working: Option<Vec<Vec<u8>>> = (0..3)
-                .map(|i| {
-                    let mut w = deferred.expose_working(i)?;
-                    apply_pixel_effects_working(&mut w, deferred.geom.size, &effects[i]);
-                    Some(w)
-                })
-                .collect();
+            let mut working: Option<Vec<Vec<u8>>> =
+                (0..3).map(|i| deferred.expose_working(i)).collect();
+            if let Some(w) = working.as_mut() {
+                // One noise stream per camera: the three in parallel.
+                use rayon::prelude::*;
+                w.par_iter_mut()
+                    .zip(effects.par_iter())
+                    .for_each(|(w, fx)| {
+                        apply_pixel_effects_working(w, deferred.geom.size, fx);
+                    });
+            }
             self.sensor_s += t0.elapsed().as_secs_f64();
             if let Some(w) = working.and_then(|w| <[Vec<u8>; 3]>::try_from(w).ok()) {
                 return Ok(WorkingFrame {
