@@ -388,12 +388,7 @@ impl Scene {
                         painted = painted.union(&r);
                     }
                     Stretch::Pieces(p) => {
-                        let r = img.paint_path(
-                            &p,
-                            c.line_width + 2.0 * FLOOR_TEXEL_M,
-                            self.floor_rgb,
-                            1.0,
-                        );
+                        let r = erase_path(&mut img, &p, c.line_width, self.floor_rgb);
                         painted = painted.union(&r);
                     }
                 },
@@ -419,12 +414,7 @@ impl Scene {
                         painted = painted.union(&r);
                     }
                     Stretch::Pieces(p) => {
-                        let r = img.paint_path(
-                            &p,
-                            c.line_width + 2.0 * FLOOR_TEXEL_M,
-                            self.floor_rgb,
-                            1.0,
-                        );
+                        let r = erase_path(&mut img, &p, c.line_width, self.floor_rgb);
                         painted = painted.union(&r);
                         let r = img.paint_path(&p, c.line_width, self.line_rgb, contrast);
                         painted = painted.union(&r);
@@ -862,7 +852,8 @@ enum Stretch {
 }
 
 /// Paints the floor colour over the line (and its anti-aliased edge) along the arc of
-/// `length` m centred at `at_deg`; returns the arc's (start, end) angles, rad.
+/// `length` m centred at `at_deg`; returns the arc's (start, end) angles, rad, and the
+/// texels painted.
 fn erase_arc(
     img: &mut FloorImage,
     c: &Circle,
@@ -881,6 +872,17 @@ fn erase_arc(
         1.0,
     );
     ((a0, a1), r)
+}
+
+/// Paints the floor colour over a path's line of width `line_width` m (and its anti-aliased
+/// edge) along `pieces`; returns the texels painted.
+fn erase_path(
+    img: &mut FloorImage,
+    pieces: &[crate::geometry::path::Piece],
+    line_width: f64,
+    floor: [u8; 3],
+) -> TexelRect {
+    img.paint_path(pieces, line_width + 2.0 * FLOOR_TEXEL_M, floor, 1.0)
 }
 
 /// The arc of `length` m centred at `at_deg` on a circle of radius `r`: (start, end), rad.
