@@ -114,7 +114,7 @@ impl Piece {
                 start,
                 sweep,
             } => {
-                let f = if sweep >= 0.0 { 1.0 } else { -1.0 };
+                let f = turn(sweep);
                 let ang = start + f * (u / radius).clamp(0.0, sweep.abs());
                 let p = [
                     center[0] + radius * ang.cos(),
@@ -143,7 +143,7 @@ impl Piece {
                 start,
                 sweep,
             } => {
-                let f = if sweep >= 0.0 { 1.0 } else { -1.0 };
+                let f = turn(sweep);
                 Piece::Arc {
                     center,
                     radius,
@@ -224,7 +224,7 @@ impl Piece {
             } => {
                 use std::f64::consts::TAU;
                 let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
-                let f = if sweep >= 0.0 { 1.0 } else { -1.0 };
+                let f = turn(sweep);
                 // Angle of p measured from the start in the direction of travel, [0, 2 pi).
                 let phi = if dx == 0.0 && dy == 0.0 {
                     0.0
@@ -930,6 +930,16 @@ impl RouteTracker {
     /// Route distance travelled since the first point, m.
     pub fn progress(&self) -> f64 {
         self.progress
+    }
+}
+
+/// The turning direction of an arc of signed sweep `sweep` (rad): 1 counter-clockwise
+/// (sweep >= 0), -1 clockwise.
+fn turn(sweep: f64) -> f64 {
+    if sweep >= 0.0 {
+        1.0
+    } else {
+        -1.0
     }
 }
 
