@@ -259,10 +259,16 @@ impl Scene {
             size: floor_size,
             image: base_floor,
         };
-        let mut renderer = Renderer::new(adapter, &spec)?;
-        // The picture moves through the floor spec and back: no second copy while uploading.
+        // The picture is kept (moving through the floor spec and back, no second copy) only
+        // when a fault will repaint the floor; otherwise the renderer takes it and drops it
+        // part way through the upload.
         let repaints = faults.iter().any(|(_, f)| paints_floor(&f.kind));
-        let base_floor = repaints.then_some(spec.image);
+        let (mut renderer, base_floor) = if repaints {
+            let renderer = Renderer::new(adapter, &spec)?;
+            (renderer, Some(spec.image))
+        } else {
+            (Renderer::new_taking_floor(adapter, spec)?, None)
+        };
         renderer.set_obstacles(&crate::render::ObstacleDraw::of_scenario(sc));
         let ch = &sc.chassis;
         let robot = RobotDraw {

@@ -566,23 +566,29 @@ pub fn build_mips_above(base: &RgbaImage) -> Vec<RgbaImage> {
     let n = mip_level_count(w, h) as usize;
     let mut levels: Vec<RgbaImage> = Vec::with_capacity(n.saturating_sub(1));
     for _ in 1..n {
-        let src = levels.last().unwrap_or(base);
-        let (sw, sh) = src.dimensions();
-        let (dw, dh) = ((sw / 2).max(1), (sh / 2).max(1));
-        let mut dst = RgbaImage::new(dw, dh);
-        downsample_into(
-            src,
-            &mut dst,
-            TexelRect {
-                x0: 0,
-                y0: 0,
-                x1: dw,
-                y1: dh,
-            },
-        );
-        levels.push(dst);
+        let next = next_mip(levels.last().unwrap_or(base));
+        levels.push(next);
     }
     levels
+}
+
+/// The mip level after `src` (half its size, at least 1 texel per side): the 2 x 2 box
+/// filter of [`build_mips`], one level at a time.
+pub fn next_mip(src: &RgbaImage) -> RgbaImage {
+    let (sw, sh) = src.dimensions();
+    let (dw, dh) = ((sw / 2).max(1), (sh / 2).max(1));
+    let mut dst = RgbaImage::new(dw, dh);
+    downsample_into(
+        src,
+        &mut dst,
+        TexelRect {
+            x0: 0,
+            y0: 0,
+            x1: dw,
+            y1: dh,
+        },
+    );
+    dst
 }
 
 /// Copies `rect` of `base` into level 0 of `levels` and recomputes the texels of every

@@ -12,7 +12,10 @@ use super::camera::{
     Overlay, OverlayBlend, OverlayShape, OverviewCamera, OverviewPlacement, PixyCamera,
 };
 use super::context::{AdapterInfo, AdapterPreference, GpuContext};
-use super::floor::{build_mips_above, update_mips_above, FloorImage, FloorSpec, TexelRect};
+use super::floor::{
+    build_mips_above, mip_level_count, next_mip, update_mips_above, FloorImage, FloorSpec,
+    TexelRect,
+};
 use super::readback::{ReadbackError, ReadbackLayout};
 use super::robot::{body_mesh, footprint_mesh, MeshVertex, RobotDraw};
 use super::{shaders, RenderError};
@@ -98,9 +101,12 @@ impl OverlayInstance {
 
 struct FloorGpu {
     size: [f64; 2],
-    /// CPU mip levels above level 0 (level 1 first), kept for partial updates; level 0 is
-    /// the caller's floor picture, which the renderer does not copy.
-    above: Vec<RgbaImage>,
+    /// CPU mip levels above level 0 (level 1 first), for partial updates; level 0 is the
+    /// caller's floor picture, which the renderer does not copy. Made on the first
+    /// [`Renderer::update_floor_region`] (from the picture it is given): a floor that is
+    /// never updated, the common case, keeps no CPU copy of its mips (21 MB for the stock
+    /// 4 m floor).
+    above: Option<Vec<RgbaImage>>,
     /// Size of every level, texels, level 0 first.
     dims: Vec<(u32, u32)>,
     /// First level uploaded (levels above the device's texture size limit are skipped).
@@ -311,16 +317,32 @@ impl Renderer {
         Self::with_context(ctx, floor)
     }
 
+    /// As [`Self::new`], taking the floor: its picture is dropped as soon as the first mip
+    /// level is made from it, before the rest of the chain is uploaded, so the set-up's peak
+    /// memory does not hold the picture and the whole texture at once (for a caller that
+    /// keeps no copy of the picture; the stock 4 m floor's is 64 MB).
+    pub fn new_taking_floor(
+        preference: AdapterPreference,
+        floor: FloorSpec,
+    ) -> Result<Self, RenderError> {
+        floor.validate()?;
+        let ctx = GpuContext::new(preference)?;
+        let device = ctx.device.clone();
+        scoped(&device, "creating pipelines", move || {
+            Self::build(ctx, Cow::Owned(floor))
+        })
+    }
+
     /// Builds the renderer on an existing context.
     pub fn with_context(ctx: GpuContext, floor: &FloorSpec) -> Result<Self, RenderError> {
         floor.validate()?;
         let device = ctx.device.clone();
         scoped(&device, "creating pipelines", move || {
-            Self::build(ctx, floor)
+            Self::build(ctx, Cow::Borrowed(floor))
         })
     }
 
-    fn build(ctx: GpuContext, floor: &FloorSpec) -> Result<Self, RenderError> {
+    fn build(ctx: GpuContext, floor: Cow<'_, FloorSpec>) -> Result<Self, RenderError> {
         let device = &ctx.device;
         let uniform_size = std::mem::size_of::<CameraUniform>() as u64;
         let align = u64::from(device.limits().min_uniform_buffer_offset_alignment).max(1);
@@ -645,13 +667,22 @@ impl Renderer {
         ctx: &GpuContext,
         layout: &wgpu::BindGroupLayout,
         samplers: &Samplers,
-        spec: &FloorSpec,
+        spec: Cow<'_, FloorSpec>,
         limit: u32,
     ) -> Result<FloorGpu, RenderError> {
-        let picture = &spec.image.rgba;
-        let above = build_mips_above(picture);
-        let level = |k: usize| if k == 0 { picture } else { &above[k - 1] };
-        let dims: Vec<(u32, u32)> = (0..=above.len()).map(|k| level(k).dimensions()).collect();
+        let size = spec.size;
+        let picture: Cow<'_, RgbaImage> = match spec {
+            Cow::Borrowed(s) => Cow::Borrowed(&s.image.rgba),
+            Cow::Owned(s) => Cow::Owned(s.image.rgba),
+        };
+        let (w, h) = picture.dimensions();
+        let n = mip_level_count(w, h) as usize;
+        // As `build_mips_above` makes them: each level half the last, at least 1 texel.
+        let dims: Vec<(u32, u32)> = std::iter::successors(Some((w, h)), |&(w, h)| {
+            Some(((w / 2).max(1), (h / 2).max(1)))
+        })
+        .take(n)
+        .collect();
         let max = ctx
             .device
             .limits()
@@ -677,20 +708,29 @@ impl Renderer {
             usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
             view_formats: &[],
         });
-        for k in first_level..dims.len() {
-            let level = level(k);
-            Self::write_floor_rect(
-                ctx,
-                &texture,
-                (k - first_level) as u32,
-                level,
-                TexelRect {
-                    x0: 0,
-                    y0: 0,
-                    x1: level.width(),
-                    y1: level.height(),
-                },
-            );
+        // Down the chain one level at a time: each level is uploaded, the next made from it,
+        // and then it is dropped (an owned picture too), so no more than two levels (and a
+        // borrowed picture) are ever in memory beside the texture.
+        let mut level = picture;
+        for (k, &size) in dims.iter().enumerate() {
+            debug_assert_eq!(level.dimensions(), size);
+            if k >= first_level {
+                Self::write_floor_rect(
+                    ctx,
+                    &texture,
+                    (k - first_level) as u32,
+                    &level,
+                    TexelRect {
+                        x0: 0,
+                        y0: 0,
+                        x1: level.width(),
+                        y1: level.height(),
+                    },
+                );
+            }
+            if k + 1 < n {
+                level = Cow::Owned(next_mip(&level));
+            }
         }
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
         let group = |sampler: &wgpu::Sampler| {
@@ -712,8 +752,8 @@ impl Renderer {
         let bind_group = group(&samplers.trilinear);
         let bind_group_aniso = group(&samplers.anisotropic);
         Ok(FloorGpu {
-            size: spec.size,
-            above,
+            size,
+            above: None,
             dims,
             first_level,
             texture,
@@ -734,7 +774,9 @@ impl Renderer {
         if r.is_empty() {
             return;
         }
-        const BAND_BYTES: u32 = 16 << 20;
+        // Small bands: each is copied twice on its way (here and into the staging buffer), and
+        // both copies are in memory beside the whole texture.
+        const BAND_BYTES: u32 = 1 << 20;
         let row_bytes = r.width() * 4;
         let band_rows = (BAND_BYTES / row_bytes).max(1);
         let pitch = level.width() as usize * 4;
@@ -827,7 +869,7 @@ impl Renderer {
                 &self.ctx,
                 &self.floor_layout,
                 &self.samplers,
-                floor,
+                Cow::Borrowed(floor),
                 self.floor_limit,
             )
         })?;
@@ -852,15 +894,18 @@ impl Renderer {
                 cur
             )));
         }
-        let rects = update_mips_above(&mut self.floor.above, &image.rgba, rect);
+        // Made from `image` on the first update: outside `rect` it is the floor on the GPU,
+        // and inside it the update below recomputes the same texels.
+        let above = self
+            .floor
+            .above
+            .get_or_insert_with(|| build_mips_above(&image.rgba));
+        let rects = update_mips_above(above, &image.rgba, rect);
+        let above = &*above;
         let device = self.ctx.device.clone();
         scoped(&device, "updating the floor", || {
             for (k, r) in rects.iter().enumerate().skip(self.floor.first_level) {
-                let level = if k == 0 {
-                    &image.rgba
-                } else {
-                    &self.floor.above[k - 1]
-                };
+                let level = if k == 0 { &image.rgba } else { &above[k - 1] };
                 Self::write_floor_rect(
                     &self.ctx,
                     &self.floor.texture,
