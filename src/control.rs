@@ -97,10 +97,29 @@ pub fn sign(s: f64) -> f64 {
     }
 }
 
-/// Moore-Penrose pseudo-inverse of g(e) (2x3), by SVD. g(e) has rank 2 for every e (its
-/// columns are never parallel: that would need e1 = 0 and -(a + 1) = -a), so this is also
-/// the left inverse (g^T g)^-1 g^T: the least-squares reading of the paper's g(e)^-1.
+/// Moore-Penrose pseudo-inverse of g(e) (2x3). g(e) has rank 2 for every e (its columns
+/// are never parallel: that would need e1 = 0 and -(a + 1) = -a), so it is the left inverse
+/// (g^T g)^-1 g^T: the least-squares reading of the paper's g(e)^-1. It is computed in
+/// closed form: with the columns c1, c2 of g, (g^T g)^-1 = [[c2.c2, -c1.c2], [-c1.c2,
+/// c1.c1]] / |c1 x c2|^2 (the determinant by Lagrange's identity, which has no
+/// cancellation). It agrees with an SVD to about 1e-15 relative
+/// (`closed_form_pseudo_inverse_matches_the_svd`). A non-finite g (from a non-finite
+/// estimate) goes to the SVD as before, and so would a g of lower rank, which no input makes.
 pub fn g_pinv(g: &Matrix3x2<f64>) -> nalgebra::Matrix2x3<f64> {
+    let (c1, c2) = (g.column(0).into_owned(), g.column(1).into_owned());
+    let (o, p, q) = (c1.dot(&c1), c1.dot(&c2), c2.dot(&c2));
+    let det = c1.cross(&c2).norm_squared();
+    let full_rank = det.is_finite() && det > 1e-24 * o * q;
+    if !full_rank {
+        return pinv_by_svd(g);
+    }
+    let r0 = (c1 * q - c2 * p) / det;
+    let r1 = (c2 * o - c1 * p) / det;
+    nalgebra::Matrix2x3::from_rows(&[r0.transpose(), r1.transpose()])
+}
+
+/// The pseudo-inverse by SVD (singular values under 1e-12 taken as zero).
+fn pinv_by_svd(g: &Matrix3x2<f64>) -> nalgebra::Matrix2x3<f64> {
     g.pseudo_inverse(1e-12)
         .unwrap_or_else(|_| nalgebra::Matrix2x3::zeros())
 }
@@ -232,6 +251,31 @@ mod tests {
         // And equals (g^T g)^-1 g^T.
         let li = (g.transpose() * g).try_inverse().unwrap() * g.transpose();
         assert!((li - pi).norm() < 1e-12);
+    }
+
+    proptest::proptest! {
+        /// The closed form agrees with the SVD's pseudo-inverse over errors far beyond any
+        /// a run reaches.
+        #[test]
+        fn closed_form_pseudo_inverse_matches_the_svd(
+            e1 in -3.0f64..3.0, e2 in -3.0f64..3.0, r in 0.05f64..20.0,
+        ) {
+            let g = g_matrix([e1, e2, 0.0], r);
+            let (a, b) = (g_pinv(&g), pinv_by_svd(&g));
+            let err = (a - b).norm() / b.norm();
+            proptest::prop_assert!(err < 1e-13, "e1 {} e2 {} r {}: {}", e1, e2, r, err);
+            let id = |m: nalgebra::Matrix2x3<f64>| (m * g - nalgebra::Matrix2::identity()).norm();
+            proptest::prop_assert!(id(a) <= 1e-14 * g.norm() * b.norm() + 4.0 * id(b));
+        }
+    }
+
+    #[test]
+    fn non_finite_g_goes_to_the_svd() {
+        let nan = g_matrix([f64::NAN, 0.0, 0.0], 1.0);
+        assert_eq!(
+            g_pinv(&nan).map(f64::to_bits),
+            pinv_by_svd(&nan).map(f64::to_bits)
+        );
     }
 
     #[test]
