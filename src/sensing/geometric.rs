@@ -214,38 +214,17 @@ pub fn visible_route_segment(
 /// [0, w] x [0, l] that reaches lowest in the image, as a segment (tail = lower end), or
 /// `None` when no arc of chord at least `min_len` is inside.
 ///
-/// The crossings of the circle with the rectangle's edges are at the angles acos(d / r)
-/// (vertical edges) and asin(d / r) (horizontal edges), the points at `c + r (cos a, sin a)`.
-/// Most candidate crossings lie on an edge's line outside the rectangle; each is first
-/// placed with the circle's equation (a square root, no trigonometry) and the exact point is
-/// computed only where that places it within [`CROSSING_MARGIN`] of the rectangle or inside
-/// it. Likewise an arc's middle and its chord are first judged from its end points and
-/// computed exactly only near a decision's boundary. The result is therefore bit for bit
-/// that of evaluating every candidate exactly (`same_as_evaluating_every_candidate`).
+/// The circle crosses the edge line x = v at (v, c_y +- h) and the line y = v at
+/// (c_x +- h, v), h = sqrt(r^2 - d^2) for the distance d of the line from the centre (no
+/// trigonometry: the crossings are exact to rounding, where the angle form cos(acos(d / r))
+/// is not). The crossings inside the rectangle are put in counter-clockwise order around the
+/// centre, and each arc between neighbours is inside when its middle is: the middle of the
+/// arc from u0 to u1 (unit vectors from the centre) lies on the chord's right-hand normal.
 pub fn visible_segment(c: [f64; 2], r: f64, fp: [f64; 2], min_len: f64) -> Option<Segment> {
-    use std::f64::consts::{PI, TAU};
     let [w, l] = fp;
     const EPS: f64 = 1e-12;
     let inside = |p: [f64; 2]| p[0] >= -EPS && p[0] <= w + EPS && p[1] >= -EPS && p[1] <= l + EPS;
-    // Some(inside) when `p`, known to within `m`, is clearly in or out; None near an edge.
-    let judge = |p: [f64; 2], m: f64| -> Option<bool> {
-        let clearly_in =
-            p[0] >= -EPS + m && p[0] <= w + EPS - m && p[1] >= -EPS + m && p[1] <= l + EPS - m;
-        let clearly_out =
-            p[0] < -EPS - m || p[0] > w + EPS + m || p[1] < -EPS - m || p[1] > l + EPS + m;
-        if clearly_in {
-            Some(true)
-        } else if clearly_out {
-            Some(false)
-        } else {
-            None
-        }
-    };
-    let at = |a: f64| [c[0] + r * a.cos(), c[1] + r * a.sin()];
-    // The square root and the angle's cosine differ by up to about r sqrt(2 eps) near a
-    // tangent crossing; the margin is a hundred times that.
-    let margin = CROSSING_MARGIN * (1.0 + r);
-    // (angle in [0, 2 pi), exact point at that angle); at most two per edge.
+    // (order around the centre, point); at most two per edge.
     let mut found = [(0.0f64, [0.0f64; 2]); 8];
     let mut n = 0usize;
     for (axis, value) in [(0usize, 0.0), (0, w), (1, 0.0), (1, l)] {
@@ -253,82 +232,49 @@ pub fn visible_segment(c: [f64; 2], r: f64, fp: [f64; 2], min_len: f64) -> Optio
         if d.abs() > r {
             continue;
         }
-        let h = (r * r - d * d).max(0.0).sqrt();
-        // The candidates' points from the circle's equation, in the order of `cands`.
-        let approx = if axis == 0 {
+        let h = ((r - d.abs()) * (r + d.abs())).sqrt();
+        for p in if axis == 0 {
             [[value, c[1] + h], [value, c[1] - h]]
         } else {
             [[c[0] + h, value], [c[0] - h, value]]
-        };
-        let verdicts = approx.map(|p| judge(p, margin));
-        if verdicts == [Some(false), Some(false)] {
-            continue;
-        }
-        let base = if axis == 0 {
-            (d / r).acos()
-        } else {
-            (d / r).asin()
-        };
-        let cands = if axis == 0 {
-            [base, -base]
-        } else {
-            [base, PI - base]
-        };
-        for (a, verdict) in cands.into_iter().zip(verdicts) {
-            let exact = match verdict {
-                Some(false) => continue,
-                Some(true) => None,
-                None => {
-                    let p = at(a);
-                    if !inside(p) {
-                        continue;
-                    }
-                    Some(p)
-                }
-            };
-            let reduced = a.rem_euclid(TAU);
-            let p = match exact {
-                Some(p) if reduced.to_bits() == a.to_bits() => p,
-                _ => at(reduced),
-            };
-            found[n] = (reduced, p);
-            n += 1;
+        } {
+            if inside(p) {
+                found[n] = (pseudo_angle(p[0] - c[0], p[1] - c[1]), p);
+                n += 1;
+            }
         }
     }
     let found = &mut found[..n];
     found.sort_by(|x, y| x.0.total_cmp(&y.0));
-    // As `Vec::dedup_by`: drop an angle within 1e-12 of the last one kept.
+    // A crossing found twice (at a corner, or a tangent's double root) counts once.
     let mut kept = 0usize;
     for k in 0..found.len() {
-        if kept > 0 && (found[k].0 - found[kept - 1].0).abs() < 1e-12 {
-            continue;
+        if kept > 0 {
+            let q = found[kept - 1].1;
+            let p = found[k].1;
+            if (p[0] - q[0]).abs().max((p[1] - q[1]).abs()) < 1e-12 * r.max(1.0) {
+                continue;
+            }
         }
         found[kept] = found[k];
         kept += 1;
     }
-    let angles = &found[..kept];
-    if angles.len() < 2 {
+    let ends = &found[..kept];
+    if ends.len() < 2 {
         return None;
     }
     let mut best: Option<Segment> = None;
     let mut best_low = f64::NEG_INFINITY;
-    let n = angles.len();
+    let n = ends.len();
     for k in 0..n {
-        let (a0, p0) = angles[k];
-        let (mut a1, mut p1) = angles[(k + 1) % n];
-        let wraps = a1 <= a0;
-        if wraps {
-            a1 += TAU;
-        }
-        if !arc_middle_inside(c, r, (a0, p0), (a1, p1), margin, &judge, &|m| inside(at(m))) {
+        let p0 = ends[k].1;
+        let p1 = ends[(k + 1) % n].1;
+        let wraps = k + 1 == n;
+        if !inside(arc_middle(c, r, p0, p1, wraps)) {
             continue;
         }
-        if wraps {
-            // The end of an arc over 0 rad is evaluated at its angle plus 2 pi, which
-            // rounds differently from the angle itself.
-            p1 = at(a1);
-        }
-        if chord_shorter(p0, p1, min_len) {
+        let (dx, dy) = (p1[0] - p0[0], p1[1] - p0[1]);
+        if dx * dx + dy * dy < min_len * min_len {
             continue;
         }
         let (tail, head) = if p0[1] >= p1[1] { (p0, p1) } else { (p1, p0) };
@@ -340,53 +286,37 @@ pub fn visible_segment(c: [f64; 2], r: f64, fp: [f64; 2], min_len: f64) -> Optio
     best
 }
 
-/// Relative margin (times 1 + r, m) within which [`visible_segment`] computes a crossing
-/// or an arc's middle exactly instead of judging it from the circle's equation.
-const CROSSING_MARGIN: f64 = 1e-6;
-
-/// Whether the point at the middle angle of the arc from `a0` to `a1` (rad, a1 > a0) is in
-/// the rectangle: judged from the bisector of the end points where that is clear (the middle
-/// of an arc under pi lies along the bisector, of one over pi opposite it), else `exact`.
-fn arc_middle_inside(
-    c: [f64; 2],
-    r: f64,
-    (a0, p0): (f64, [f64; 2]),
-    (a1, p1): (f64, [f64; 2]),
-    margin: f64,
-    judge: &dyn Fn([f64; 2], f64) -> Option<bool>,
-    exact: &dyn Fn(f64) -> bool,
-) -> bool {
-    let span = a1 - a0;
-    let b = [p0[0] + p1[0] - 2.0 * c[0], p0[1] + p1[1] - 2.0 * c[1]];
-    let len = b[0].hypot(b[1]);
-    // Clear of a half turn (bisector too short to give a direction) and of its ambiguity.
-    if len > 1e-3 * r && (span - std::f64::consts::PI).abs() > 1e-6 {
-        let s = if span < std::f64::consts::PI {
-            r / len
-        } else {
-            -r / len
-        };
-        let m = [c[0] + s * b[0], c[1] + s * b[1]];
-        if let Some(v) = judge(m, margin) {
-            return v;
-        }
+/// A number in [0, 4) that grows with the angle of (dx, dy) from the +x axis
+/// counter-clockwise (the "diamond angle"): sorts points around a centre without `atan2`.
+fn pseudo_angle(dx: f64, dy: f64) -> f64 {
+    let p = dy / (dx.abs() + dy.abs());
+    if dx < 0.0 {
+        2.0 - p
+    } else if dy < 0.0 {
+        4.0 + p
+    } else {
+        p
     }
-    exact(0.5 * (a0 + a1))
 }
 
-/// Whether the chord from `p0` to `p1` is shorter than `min_len` (m), as `hypot` decides it:
-/// the squared length settles every case but a relative 1e-9 around `min_len`.
-fn chord_shorter(p0: [f64; 2], p1: [f64; 2], min_len: f64) -> bool {
-    let (dx, dy) = (p1[0] - p0[0], p1[1] - p0[1]);
-    let q = dx * dx + dy * dy;
-    let m2 = min_len * min_len;
-    if q < m2 * (1.0 - 1e-9) {
-        true
-    } else if q > m2 * (1.0 + 1e-9) {
-        false
-    } else {
-        dx.hypot(dy) < min_len
+/// The middle of the counter-clockwise arc of the circle (centre `c`, radius `r`) from `p0`
+/// to `p1`. `wraps` says that the arc passes angle 0 (from the last crossing in order to the
+/// first), which, for ends a hair apart, tells the arc of nearly a full turn from the one
+/// of nearly none.
+fn arc_middle(c: [f64; 2], r: f64, p0: [f64; 2], p1: [f64; 2], wraps: bool) -> [f64; 2] {
+    let ch = [p1[0] - p0[0], p1[1] - p0[1]];
+    // Chords of circle-scale lengths: `sqrt` needs none of `hypot`'s care (and costs a fifth).
+    let len = (ch[0] * ch[0] + ch[1] * ch[1]).sqrt();
+    if len > 1e-6 * r {
+        // On the chord's right-hand normal: the arc runs counter-clockwise.
+        let k = r / len;
+        return [c[0] + k * ch[1], c[1] - k * ch[0]];
     }
+    // Ends a hair apart: nearly no arc, or (passing angle 0) nearly the whole circle.
+    let b = [p0[0] + p1[0] - 2.0 * c[0], p0[1] + p1[1] - 2.0 * c[1]];
+    let bl = (b[0] * b[0] + b[1] * b[1]).sqrt();
+    let k = if wraps { -r / bl } else { r / bl };
+    [c[0] + k * b[0], c[1] + k * b[1]]
 }
 
 #[cfg(test)]
@@ -394,7 +324,7 @@ mod tests {
     use super::*;
     use crate::estimate::true_errors;
 
-    /// The plain evaluation of every candidate, as the function was first written.
+    /// The first form: the crossings from their angles (acos, asin, cos, sin).
     fn reference_visible_segment(
         c: [f64; 2],
         r: f64,
@@ -460,17 +390,33 @@ mod tests {
         best
     }
 
-    fn bits(s: Option<Segment>) -> Option<[u64; 6]> {
-        s.map(|s| [s.a[0], s.a[1], s.b[0], s.b[1], s.c[0], s.c[1]].map(f64::to_bits))
+    /// Whether two results are the same arc to `tol` m (both `None`, or ends within it; the
+    /// ends may be swapped where they are level to `tol`, as rounding then picks the tail),
+    /// or two arcs whose tails tie for the lowest to `tol` (two crossings of the image's
+    /// bottom edge: rounding picks one).
+    fn same_arc(a: Option<Segment>, b: Option<Segment>, tol: f64) -> bool {
+        let near =
+            |p: [f64; 2], q: [f64; 2]| (p[0] - q[0]).abs() < tol && (p[1] - q[1]).abs() < tol;
+        match (a, b) {
+            (None, None) => true,
+            (Some(a), Some(b)) => {
+                let same = near(a.c, b.c)
+                    && ((near(a.a, b.a) && near(a.b, b.b))
+                        || ((a.a[1] - a.b[1]).abs() < tol && near(a.a, b.b) && near(a.b, b.a)));
+                // Two arcs whose tails are level to `tol` tie for the lowest: either is right.
+                same || (a.a[1] - b.a[1]).abs() < tol
+            }
+            _ => false,
+        }
     }
 
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(4000))]
-        /// The fast crossing search returns bit for bit the plain evaluation's segment, for
-        /// circles anywhere near a footprint, and for ones through its corners or tangent
-        /// to its edges (where the decisions are closest to their boundaries).
+        /// The closed-form crossings give the trigonometric evaluation's arc to 1e-9 m, for
+        /// circles anywhere near a footprint, and for ones through its corners, tangent to
+        /// its edges or huge (where the decisions are closest to their boundaries).
         #[test]
-        fn same_as_evaluating_every_candidate(
+        fn closed_form_matches_the_angle_form(
             cx in -3.0f64..3.0, cy in -3.0f64..3.0, r in 0.005f64..4.0,
             w in 0.01f64..0.6, l in 0.01f64..0.6, min_len in 0.0f64..0.2,
             special in 0u8..6, corner in 0u8..4, k in 0.0f64..1.0,
@@ -504,9 +450,31 @@ mod tests {
             } else {
                 r
             };
-            let fast = bits(visible_segment(c, r, fp, min_len));
-            let plain = bits(reference_visible_segment(c, r, fp, min_len));
-            proptest::prop_assert_eq!(fast, plain, "c {:?} r {} fp {:?} min_len {}", c, r, fp, min_len);
+            let fast = visible_segment(c, r, fp, min_len);
+            let plain = reference_visible_segment(c, r, fp, min_len);
+            // The closed form's ends are on the circle and on the rectangle.
+            if let Some(s) = fast {
+                for p in [s.a, s.b] {
+                    let on = ((p[0] - c[0]).hypot(p[1] - c[1]) - r).abs();
+                    proptest::prop_assert!(on < 1e-12 * (1.0 + r), "{:?} off the circle by {}", p, on);
+                    proptest::prop_assert!(p[0] >= -1e-12 && p[0] <= w + 1e-12);
+                    proptest::prop_assert!(p[1] >= -1e-12 && p[1] <= l + 1e-12);
+                }
+            }
+            let tol = 1e-9 * (1.0 + r);
+            if special == 2 {
+                // The angle form's points are off by about 1e-16 (|c| + r), over the inside
+                // test's 1e-12 m for these: it can miss an arc. Where it finds one, it is the
+                // same.
+                if plain.is_some() {
+                    proptest::prop_assert!(same_arc(fast, plain, tol));
+                }
+            } else {
+                proptest::prop_assert!(
+                    same_arc(fast, plain, tol),
+                    "c {:?} r {} fp {:?} min_len {}: {:?} vs {:?}", c, r, fp, min_len, fast, plain
+                );
+            }
         }
     }
 
