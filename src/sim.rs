@@ -320,12 +320,15 @@ impl Simulation {
         while !self.finished() {
             let i = self.step;
             let mut row = None;
+            // The clock read that ends the sensing starts the control of the same step (one
+            // read fewer a tick; what lies between, the reading's queueing, is control's).
+            let mut sensed = None;
             if i == tick_step(self.sense_k, self.sc.sensors.rate, self.dt) {
-                self.sense()?;
+                sensed = Some(self.sense()?);
                 self.sense_k += 1;
             }
             if i == tick_step(self.ctrl_k, self.sc.controller.rate, self.dt) {
-                row = Some(self.control());
+                row = Some(self.control(sensed));
                 self.ctrl_k += 1;
             }
             let next = tick_step(self.sense_k, self.sc.sensors.rate, self.dt)
@@ -362,14 +365,16 @@ impl Simulation {
         Ok(rows)
     }
 
-    fn sense(&mut self) -> Result<(), SimError> {
+    /// Senses, and returns when the sensing ended.
+    fn sense(&mut self) -> Result<Instant, SimError> {
         let t0 = Instant::now();
         let t = self.time();
         let plant = self.plant.as_ref();
         let reading = self
             .sensing
             .sense(t, plant.state(), &|s| plant.chassis_at(s))?;
-        self.times.sensing += t0.elapsed().as_secs_f64();
+        let end = Instant::now();
+        self.times.sensing += (end - t0).as_secs_f64();
         if self.sense_k == 0 && self.sc.sensors.model != crate::config::SensorModel::Truth {
             // Assumption 1 is about the geometry at t = 0 (a real Pixy2 reports its first
             // valid vector only on its second frame), so it is checked on ideal segments.
@@ -391,11 +396,13 @@ impl Simulation {
         while self.queue.len() > self.latency + 1 {
             self.queue.pop_front();
         }
-        Ok(())
+        Ok(end)
     }
 
-    fn control(&mut self) -> LogRow {
-        let t0 = Instant::now();
+    /// Runs the controller and returns the tick's log row; `start` is when the sensing of
+    /// this step ended, if it sensed.
+    fn control(&mut self, start: Option<Instant>) -> LogRow {
+        let t0 = start.unwrap_or_else(Instant::now);
         let reading = self
             .queue
             .front()
@@ -407,7 +414,7 @@ impl Simulation {
         let input = ControlInput {
             t: self.time(),
             dt: 1.0 / self.sc.controller.rate,
-            cameras: reading.features.as_ref(),
+            cameras: reading.features.as_deref(),
             estimate: &reading.estimate,
             encoders: st.encoder,
             wheel_speed: st.wheel_speed,

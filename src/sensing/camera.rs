@@ -248,7 +248,7 @@ impl Sensing for CameraSensing {
             t,
             estimate,
             segments: segs,
-            features: Some(features.clone()),
+            features: Some(Box::new(features.clone())),
         };
         self.last = Some(match full {
             FullFrame::Ready(frame) => LastFrame::Ready(camera_frame_of(t, frame, features)),

@@ -102,7 +102,7 @@ impl Sensing for GeometricSensing {
             t,
             estimate,
             segments,
-            features: Some(features),
+            features: Some(Box::new(features)),
         })
     }
 }

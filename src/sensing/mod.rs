@@ -46,8 +46,9 @@ pub struct Reading {
     /// Per sensor: the segment it reported in its frame {Ci} (m), if any.
     pub segments: [Option<Segment>; 3],
     /// Per sensor: the Pixy2 features it reported (what a controller on the robot gets
-    /// through the Pixy2 library); `None` for `truth`, which has no cameras.
-    pub features: Option<[crate::vision::Features; 3]>,
+    /// through the Pixy2 library); `None` for `truth`, which has no cameras. Boxed: the
+    /// three are about 1 KB, and a reading is moved and copied every tick.
+    pub features: Option<Box<[crate::vision::Features; 3]>>,
 }
 
 /// A sensing model: called at each camera frame with the plant's current state.
