@@ -43,6 +43,30 @@ fn kinematic_loop(c: &mut Criterion) {
     g.finish();
 }
 
+/// The two stages of a kinematic tick that dominated it: the ideal sensors' arc (three a
+/// tick) and the SMC of eqs (14)-(18), at paper-fig5's scale.
+fn kinematic_stages(c: &mut Criterion) {
+    use pixytrack::config::Switching;
+    use pixytrack::control::{smc, SmcParams};
+    use pixytrack::sensing::geometric::visible_segment;
+    let mut g = c.benchmark_group("kinematic_stages");
+    // A 1 m circle crossing a 12 x 8 cm footprint from bottom to top.
+    let (c0, r, fp) = ([-0.94, 0.03], 1.0, [0.12, 0.08]);
+    g.bench_function("visible_segment", |b| {
+        b.iter(|| visible_segment(std::hint::black_box(c0), r, fp, 0.005))
+    });
+    let p = SmcParams {
+        k: [0.01, 0.5, 1.0],
+        w_ref: 1.0,
+        radius: 1.0,
+        switching: Switching::Sat,
+    };
+    g.bench_function("smc", |b| {
+        b.iter(|| smc(std::hint::black_box([0.05, -0.02, 0.1]), &p))
+    });
+    g.finish();
+}
+
 fn one_hour(c: &mut Criterion) {
     let mut g = c.benchmark_group("one_hour");
     // About 2 s a run here: ten of them.
@@ -96,5 +120,11 @@ fn full_pipeline(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, kinematic_loop, one_hour, full_pipeline);
+criterion_group!(
+    benches,
+    kinematic_loop,
+    kinematic_stages,
+    one_hour,
+    full_pipeline
+);
 criterion_main!(benches);
