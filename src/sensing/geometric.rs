@@ -182,7 +182,6 @@ pub fn visible_route_segment(
         to_sensor(u_in)
     };
     let mut best: Option<Segment> = None;
-    let mut best_low = f64::NEG_INFINITY;
     let mut run_start: Option<[f64; 2]> = None;
     let mut prev_in = false;
     for k in 0..=n {
@@ -197,11 +196,7 @@ pub fn visible_route_segment(
             let end = if now_in { c } else { edge(at(k - 1), u) };
             if let Some(a) = run_start.take() {
                 if (end[0] - a[0]).hypot(end[1] - a[1]) >= min_len {
-                    let (tail, head) = if a[1] >= end[1] { (a, end) } else { (end, a) };
-                    if tail[1] > best_low {
-                        best_low = tail[1];
-                        best = Some(Segment::from_ends(tail, head));
-                    }
+                    keep_lowest(&mut best, a, end);
                 }
             }
         }
@@ -264,7 +259,6 @@ pub fn visible_segment(c: [f64; 2], r: f64, fp: [f64; 2], min_len: f64) -> Optio
         return None;
     }
     let mut best: Option<Segment> = None;
-    let mut best_low = f64::NEG_INFINITY;
     let n = ends.len();
     for k in 0..n {
         let p0 = ends[k].1;
@@ -277,13 +271,18 @@ pub fn visible_segment(c: [f64; 2], r: f64, fp: [f64; 2], min_len: f64) -> Optio
         if dx * dx + dy * dy < min_len * min_len {
             continue;
         }
-        let (tail, head) = if p0[1] >= p1[1] { (p0, p1) } else { (p1, p0) };
-        if tail[1] > best_low {
-            best_low = tail[1];
-            best = Some(Segment::from_ends(tail, head));
-        }
+        keep_lowest(&mut best, p0, p1);
     }
     best
+}
+
+/// Keeps in `best` the segment between `p0` and `p1` (tail = the end lower in the image, the
+/// larger y) when its tail is lower than the kept one's: of equally low ones the first stays.
+fn keep_lowest(best: &mut Option<Segment>, p0: [f64; 2], p1: [f64; 2]) {
+    let (tail, head) = if p0[1] >= p1[1] { (p0, p1) } else { (p1, p0) };
+    if tail[1] > best.map_or(f64::NEG_INFINITY, |b| b.a[1]) {
+        *best = Some(Segment::from_ends(tail, head));
+    }
 }
 
 /// A number in [0, 4) that grows with the angle of (dx, dy) from the +x axis
@@ -366,7 +365,6 @@ mod tests {
             return None;
         }
         let mut best: Option<Segment> = None;
-        let mut best_low = f64::NEG_INFINITY;
         let n = angles.len();
         for k in 0..n {
             let a0 = angles[k];
@@ -381,11 +379,7 @@ mod tests {
             if (p1[0] - p0[0]).hypot(p1[1] - p0[1]) < min_len {
                 continue;
             }
-            let (tail, head) = if p0[1] >= p1[1] { (p0, p1) } else { (p1, p0) };
-            if tail[1] > best_low {
-                best_low = tail[1];
-                best = Some(Segment::from_ends(tail, head));
-            }
+            keep_lowest(&mut best, p0, p1);
         }
         best
     }
