@@ -342,9 +342,10 @@ struct Plane<'p> {
 }
 
 /// One camera's exposure, prepared once per frame: the sub-exposure homographies and the
-/// folded light factors. [`Exposer::pixel`] is the one definition of a raw sample that both
-/// the full raw frame ([`expose`]) and the working image ([`expose_working`]) take, so they
-/// agree byte for byte.
+/// folded light factors. [`Exposer::accumulate`] (the sub-exposure sums of a batch of rays
+/// from one colour channel) and [`Exposer::finish`] (light, overlays, noise, rounding) are the
+/// one definition of a raw sample that both the full raw frame ([`expose`]) and the working
+/// image ([`expose_working`]) take, so they agree byte for byte.
 struct Exposer<'a> {
     geom: &'a SensorGeometry,
     input: &'a ExposeInput<'a>,
@@ -419,13 +420,6 @@ impl<'a> Exposer<'a> {
         &self.homs[self.input.rows[row].clone()]
     }
 
-    /// Bilinear sample of channel `ch` of the pass-1 picture at (u, v) px (pixel centres at
-    /// i + 0.5; clamped to the edge).
-    #[inline(always)]
-    fn sample(&self, u: f32, v: f32, ch: usize) -> f32 {
-        self.sample_plane(self.channel(ch), u, v)
-    }
-
     /// Channel `ch` of the pass-1 picture as a [`Plane`].
     #[inline(always)]
     fn channel(&self, ch: usize) -> Plane<'a> {
@@ -436,7 +430,8 @@ impl<'a> Exposer<'a> {
         }
     }
 
-    /// [`Self::sample`] from one channel laid out as `plane`.
+    /// Bilinear sample of one channel of the pass-1 picture, laid out as `plane`, at (u, v) px
+    /// (pixel centres at i + 0.5; clamped to the edge).
     #[inline(always)]
     fn sample_plane(&self, plane: Plane<'_>, u: f32, v: f32) -> f32 {
         let Plane { px, step, offset } = plane;
@@ -456,32 +451,11 @@ impl<'a> Exposer<'a> {
         top + (bot - top) * fy
     }
 
-    /// The raw sample of sensor pixel (`col`, `row`), with `hs` = [`Self::row_homs`] of the row.
-    #[inline(always)]
-    fn pixel(&self, col: usize, row: usize, hs: &[[f32; 9]]) -> u8 {
-        let i = row * self.geom.size[0] + col;
-        let ch = bayer_channel(col, row);
-        let [rx, ry] = self.geom.rays32[i];
-        let mut acc = 0.0f32;
-        for m in hs {
-            acc += self.sample_along(m, rx, ry, ch);
-        }
-        self.finish(col, row, acc, hs.len())
-    }
-
-    /// The bilinear sample of channel `ch` along ray (`rx`, `ry`) through homography `m`.
-    #[inline(always)]
-    fn sample_along(&self, m: &[f32; 9], rx: f32, ry: f32, ch: usize) -> f32 {
-        let qz = m[6] * rx + m[7] * ry + m[8];
-        let qx = m[0] * rx + m[1] * ry + m[2];
-        let qy = m[3] * rx + m[4] * ry + m[5];
-        self.sample(qx / qz, qy / qz, ch)
-    }
-
-    /// For each ray of `rays`, the sum over the sub-exposures `hs` of its samples of channel
-    /// `ch`, into `acc` (summed in the order of `hs`, as [`Self::pixel`] does).
+    /// For each ray of `rays`, the sum over the sub-exposures `hs` of its samples of the
+    /// channel `plane`, into `acc` (summed in the order of `hs`, from 0, as
+    /// `expose_reference` does).
     ///
-    /// The same arithmetic as [`Self::sample_along`], in batches of [`BATCH`] rays split into
+    /// The homography and the bilinear sample in batches of [`BATCH`] rays split into
     /// three loops (positions, texel loads, interpolation) so that the first and the last
     /// run on vector registers; every operation and its order per sample are unchanged, so
     /// the sums are bit for bit those of the plain loop.
@@ -602,12 +576,27 @@ pub fn expose(
     let [w, h] = geom.size;
     let ex = Exposer::new(geom, view, picture, input, |_| true);
     let mut out = vec![0u8; w * h];
-    out.par_chunks_mut(w).enumerate().for_each(|(row, line)| {
-        let hs = ex.row_homs(row);
-        for (col, o) in line.iter_mut().enumerate() {
-            *o = ex.pixel(col, row, hs);
-        }
-    });
+    out.par_chunks_mut(w).enumerate().for_each_init(
+        || (Vec::new(), Vec::new()),
+        |(rays, acc), (row, line)| {
+            let hs = ex.row_homs(row);
+            let row_rays = &geom.rays32[row * w..(row + 1) * w];
+            // A row holds two colours, one on the even and one on the odd columns: each in
+            // batches of rays from its own channel (the sums of `Exposer::pixel`, bit for
+            // bit), then finished pixel by pixel.
+            for parity in 0..2 {
+                rays.clear();
+                rays.extend(row_rays.iter().skip(parity).step_by(2));
+                acc.clear();
+                acc.resize(rays.len(), 0.0f32);
+                ex.accumulate(ex.channel(bayer_channel(parity, row)), rays, hs, acc);
+                for (j, &sum) in acc.iter().enumerate() {
+                    let col = 2 * j + parity;
+                    line[col] = ex.finish(col, row, sum, hs.len());
+                }
+            }
+        },
+    );
     out
 }
 
