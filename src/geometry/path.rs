@@ -108,42 +108,19 @@ impl Piece {
                 let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
                 (p, (b[1] - a[1]).atan2(b[0] - a[0]), curvature)
             }
-            Piece::Arc { center, radius, .. } => {
-                let ang = self.arc_angle(u);
+            Piece::Arc {
+                center,
+                radius,
+                start,
+                sweep,
+            } => {
+                let ang = arc_angle(start, radius, sweep, u);
                 let p = [
                     center[0] + radius * ang.cos(),
                     center[1] + radius * ang.sin(),
                 ];
-                let (heading, curvature) = self.arc_heading(ang);
+                let (heading, curvature) = arc_heading(radius, sweep, ang);
                 (p, heading, curvature)
-            }
-        }
-    }
-
-    /// An arc's angle on its circle (rad) at `u` m from its start (clamped to the arc); 0
-    /// for a line.
-    fn arc_angle(&self, u: f64) -> f64 {
-        match *self {
-            Piece::Line { .. } => 0.0,
-            Piece::Arc {
-                radius,
-                start,
-                sweep,
-                ..
-            } => start + turn(sweep) * (u / radius).clamp(0.0, sweep.abs()),
-        }
-    }
-
-    /// An arc's heading (rad) and signed curvature (1/m) at its angle `ang` (rad); a line's.
-    fn arc_heading(&self, ang: f64) -> (f64, f64) {
-        match *self {
-            Piece::Line { a, b, curvature } => ((b[1] - a[1]).atan2(b[0] - a[0]), curvature),
-            Piece::Arc { radius, sweep, .. } => {
-                let f = turn(sweep);
-                (
-                    wrap_angle(ang + f * std::f64::consts::FRAC_PI_2),
-                    f / radius,
-                )
             }
         }
     }
@@ -254,7 +231,8 @@ impl Piece {
                 let r = dx.hypot(dy);
                 if phi <= span {
                     // As `at(phi radius)` gives them, without its point (not needed here).
-                    let (heading, curvature) = self.arc_heading(self.arc_angle(phi * radius));
+                    let (heading, curvature) =
+                        arc_heading(radius, sweep, arc_angle(start, radius, sweep, phi * radius));
                     let ang = start + f * phi;
                     let point = if r > 0.0 {
                         [center[0] + radius * dx / r, center[1] + radius * dy / r]
@@ -951,6 +929,22 @@ impl RouteTracker {
     pub fn progress(&self) -> f64 {
         self.progress
     }
+}
+
+/// The angle (rad) on the circle of an arc (`start` angle, `radius` m, signed `sweep` rad)
+/// of its point `u` m from its start, clamped to the arc.
+fn arc_angle(start: f64, radius: f64, sweep: f64, u: f64) -> f64 {
+    start + turn(sweep) * (u / radius).clamp(0.0, sweep.abs())
+}
+
+/// The heading (rad) and signed curvature (1/m) of an arc (`radius` m, signed `sweep` rad)
+/// at its angle `ang` (rad).
+fn arc_heading(radius: f64, sweep: f64, ang: f64) -> (f64, f64) {
+    let f = turn(sweep);
+    (
+        wrap_angle(ang + f * std::f64::consts::FRAC_PI_2),
+        f / radius,
+    )
 }
 
 /// The turning direction of an arc of signed sweep `sweep` (rad): 1 counter-clockwise

@@ -551,6 +551,19 @@ pub fn mip_level_count(w: u32, h: u32) -> u32 {
     32 - w.max(h).max(1).leading_zeros()
 }
 
+/// The size of every level of a full mip chain for a `w` x `h` image, level 0 first: each
+/// half the last, at least 1 texel a side.
+pub fn mip_sizes(w: u32, h: u32) -> Vec<(u32, u32)> {
+    std::iter::successors(Some((w, h)), |&(w, h)| Some(half(w, h)))
+        .take(mip_level_count(w, h) as usize)
+        .collect()
+}
+
+/// The size of the mip level after one of `w` x `h` texels.
+fn half(w: u32, h: u32) -> (u32, u32) {
+    ((w / 2).max(1), (h / 2).max(1))
+}
+
 /// The full mip chain of `base` (level 0 is a copy), made with a 2 x 2 box filter in 8-bit
 /// integer arithmetic, so it is the same on every adapter.
 pub fn build_mips(base: &RgbaImage) -> Vec<RgbaImage> {
@@ -576,7 +589,7 @@ pub fn build_mips_above(base: &RgbaImage) -> Vec<RgbaImage> {
 /// filter of [`build_mips`], one level at a time.
 pub fn next_mip(src: &RgbaImage) -> RgbaImage {
     let (sw, sh) = src.dimensions();
-    let (dw, dh) = ((sw / 2).max(1), (sh / 2).max(1));
+    let (dw, dh) = half(sw, sh);
     let mut dst = RgbaImage::new(dw, dh);
     downsample_into(
         src,

@@ -13,8 +13,7 @@ use super::camera::{
 };
 use super::context::{AdapterInfo, AdapterPreference, GpuContext};
 use super::floor::{
-    build_mips_above, mip_level_count, next_mip, update_mips_above, FloorImage, FloorSpec,
-    TexelRect,
+    build_mips_above, mip_sizes, next_mip, update_mips_above, FloorImage, FloorSpec, TexelRect,
 };
 use super::readback::{ReadbackError, ReadbackLayout};
 use super::robot::{body_mesh, footprint_mesh, MeshVertex, RobotDraw};
@@ -313,8 +312,7 @@ impl Renderer {
     /// Creates the GPU context on the adapter `preference` picks and uploads `floor`.
     pub fn new(preference: AdapterPreference, floor: &FloorSpec) -> Result<Self, RenderError> {
         floor.validate()?;
-        let ctx = GpuContext::new(preference)?;
-        Self::with_context(ctx, floor)
+        Self::on_context(GpuContext::new(preference)?, Cow::Borrowed(floor))
     }
 
     /// As [`Self::new`], taking the floor: its picture is dropped as soon as the first mip
@@ -326,19 +324,20 @@ impl Renderer {
         floor: FloorSpec,
     ) -> Result<Self, RenderError> {
         floor.validate()?;
-        let ctx = GpuContext::new(preference)?;
-        let device = ctx.device.clone();
-        scoped(&device, "creating pipelines", move || {
-            Self::build(ctx, Cow::Owned(floor))
-        })
+        Self::on_context(GpuContext::new(preference)?, Cow::Owned(floor))
     }
 
     /// Builds the renderer on an existing context.
     pub fn with_context(ctx: GpuContext, floor: &FloorSpec) -> Result<Self, RenderError> {
         floor.validate()?;
+        Self::on_context(ctx, Cow::Borrowed(floor))
+    }
+
+    /// Builds the renderer on `ctx` (the floor already validated), GPU errors scoped.
+    fn on_context(ctx: GpuContext, floor: Cow<'_, FloorSpec>) -> Result<Self, RenderError> {
         let device = ctx.device.clone();
         scoped(&device, "creating pipelines", move || {
-            Self::build(ctx, Cow::Borrowed(floor))
+            Self::build(ctx, floor)
         })
     }
 
@@ -676,13 +675,8 @@ impl Renderer {
             Cow::Owned(s) => Cow::Owned(s.image.rgba),
         };
         let (w, h) = picture.dimensions();
-        let n = mip_level_count(w, h) as usize;
-        // As `build_mips_above` makes them: each level half the last, at least 1 texel.
-        let dims: Vec<(u32, u32)> = std::iter::successors(Some((w, h)), |&(w, h)| {
-            Some(((w / 2).max(1), (h / 2).max(1)))
-        })
-        .take(n)
-        .collect();
+        let dims = mip_sizes(w, h);
+        let n = dims.len();
         let max = ctx
             .device
             .limits()
