@@ -15,7 +15,10 @@ use rand_distr::{Distribution, Normal};
 use crate::config::{CameraParams, FaultKind, OcclusionShape, OverviewMode, Scenario};
 use crate::faults::{apply_pixel_effects, FaultSet, PixelEffects};
 use crate::geometry::{Circle, Pose, SensorRig};
-use crate::render::sensor::{self, CameraPose, ExposeInput, SensorGeometry, SubExposure};
+use crate::render::floormap::FloorMap;
+use crate::render::sensor::{
+    self, CameraPose, ExposeInput, FloorSource, SensorGeometry, Source, SubExposure,
+};
 use crate::render::{
     paint_floor_barcodes, paint_smudge, AdapterInfo, AdapterPreference, FloorImage, FloorSpec,
     Overlay, OverviewCamera, PixyCamera, RenderError, Renderer, RobotDraw, TexelRect,
@@ -71,11 +74,15 @@ impl FullFrame {
     }
 }
 
-/// One camera's exposure plan: the pass-1 view, the sub-exposures and what the sensor pass
-/// needs besides the picture.
+/// One camera's exposure plan: the pass-1 view (or the floor's level of detail), the
+/// sub-exposures and what the sensor pass needs besides the picture.
 #[derive(Debug, Clone)]
 struct ExposurePlan {
-    view: sensor::PinholeView,
+    /// The pass-1 view; `None` when the floor is sampled directly.
+    view: Option<sensor::PinholeView>,
+    /// Level of detail of the floor at the image centre ([`sensor::floor_lod`]), when the
+    /// floor is sampled directly.
+    lod: f64,
     subs: Vec<SubExposure>,
     ranges: Vec<std::ops::Range<usize>>,
     end: CameraPose,
@@ -93,7 +100,7 @@ struct ExposurePlan {
 pub struct DeferredFrame {
     geom: Arc<SensorGeometry>,
     params: CameraParams,
-    pictures: [RgbaImage; 3],
+    source: FrameSource,
     plans: Vec<ExposurePlan>,
     raw_size: [u32; 2],
     exposure_ms: [f64; 3],
@@ -107,6 +114,14 @@ impl std::fmt::Debug for DeferredFrame {
             .field("exposure_ms", &self.exposure_ms)
             .finish_non_exhaustive()
     }
+}
+
+/// What a frame's sensor pass samples: the three pass-1 pictures, or the floor.
+enum FrameSource {
+    /// Pass-1 pictures, one per camera.
+    Pictures([RgbaImage; 3]),
+    /// The floor as it was at the exposure.
+    Floor(Arc<FloorMap>),
 }
 
 impl DeferredFrame {
@@ -123,14 +138,25 @@ impl DeferredFrame {
         }
     }
 
+    /// Camera `i`'s sample source.
+    fn source(&self, i: usize) -> Source<'_> {
+        let plan = &self.plans[i];
+        match (&self.source, &plan.view) {
+            (FrameSource::Pictures(p), Some(view)) => Source::Pinhole {
+                view,
+                picture: &p[i],
+            },
+            (FrameSource::Floor(map), _) => Source::Floor(FloorSource::new(map, plan.lod)),
+            (FrameSource::Pictures(_), None) => unreachable!("pictures come with their views"),
+        }
+    }
+
     fn expose(&self, i: usize) -> Vec<u8> {
-        let view = &self.plans[i].view;
-        sensor::expose(&self.geom, view, &self.pictures[i], &self.input(i))
+        sensor::expose_from(&self.geom, self.source(i), &self.input(i))
     }
 
     fn expose_working(&self, i: usize) -> Option<Vec<u8>> {
-        let view = &self.plans[i].view;
-        sensor::expose_working(&self.geom, view, &self.pictures[i], &self.input(i))
+        sensor::expose_working_from(&self.geom, self.source(i), &self.input(i))
     }
 
     fn frame_of(&self, raws: [Vec<u8>; 3]) -> SensorFrame {
@@ -239,6 +265,9 @@ pub struct Scene {
     sensor_s: f64,
     /// Pass-1 pictures of a frame done with, for the next frame to render into.
     spare: Option<[RgbaImage; 3]>,
+    /// The floor, tiled, when the sensor models sample it directly (`render.camera_sampling
+    /// = "auto"` and nothing but the floor in view: no obstacles).
+    floor_map: Option<Arc<FloorMap>>,
 }
 
 impl std::fmt::Debug for Scene {
@@ -263,13 +292,24 @@ impl Scene {
         // when a fault will repaint the floor; otherwise the renderer takes it and drops it
         // part way through the upload.
         let repaints = faults.iter().any(|(_, f)| paints_floor(&f.kind));
+        let camera = sc.sensors.camera.effective();
+        let obstacles = crate::render::ObstacleDraw::of_scenario(sc);
+        let floor_map = (!camera.is_pinhole()
+            && obstacles.is_empty()
+            && sc.render.camera_sampling == crate::config::CameraSampling::Auto)
+            .then(|| {
+                Arc::new(FloorMap::new(
+                    &spec.image,
+                    crate::render::DEFAULT_BACKGROUND_RGB,
+                ))
+            });
         let (mut renderer, base_floor) = if repaints {
             let renderer = Renderer::new(adapter, &spec)?;
             (renderer, Some(spec.image))
         } else {
             (Renderer::new_taking_floor(adapter, spec)?, None)
         };
-        renderer.set_obstacles(&crate::render::ObstacleDraw::of_scenario(sc));
+        renderer.set_obstacles(&obstacles);
         let ch = &sc.chassis;
         let robot = RobotDraw {
             pose: Pose::default(),
@@ -287,7 +327,6 @@ impl Scene {
             },
             OverviewMode::Follow => OverviewCamera::follow(res),
         };
-        let camera = sc.sensors.camera.effective();
         let rig = SensorRig::of(sc);
         let geometry = (!camera.is_pinhole())
             .then(|| Arc::new(SensorGeometry::new(rig.resolution, rig.fov_deg, &camera)));
@@ -298,6 +337,7 @@ impl Scene {
             seed: sc.seed,
             sensor_s: 0.0,
             spare: None,
+            floor_map,
             renderer,
             base_floor,
             applied: Vec::new(),
@@ -451,8 +491,11 @@ impl Scene {
         }
         // Outside the faults painted before and now, `img` is the floor on the GPU: only
         // that region is uploaded and its mips recomputed (the same texels as a full upload).
-        self.renderer
-            .update_floor_region(&img, self.painted.union(&painted))?;
+        let rect = self.painted.union(&painted);
+        self.renderer.update_floor_region(&img, rect)?;
+        if let Some(map) = self.floor_map.as_mut() {
+            Arc::make_mut(map).update(&img, rect);
+        }
         self.painted = painted;
         self.applied = active;
         Ok(())
@@ -532,7 +575,14 @@ impl Scene {
     /// Hands back a deferred frame that is done with: the next frame renders its pass-1
     /// pictures into the same memory.
     pub fn recycle(&mut self, frame: DeferredFrame) {
-        self.spare = Some(frame.pictures);
+        if let FrameSource::Pictures(p) = frame.source {
+            self.spare = Some(p);
+        }
+    }
+
+    /// True when the sensor models sample the floor directly (no pass-1 raster).
+    pub fn samples_floor(&self) -> bool {
+        self.floor_map.is_some()
     }
 
     /// The effective camera model.
@@ -655,17 +705,24 @@ impl Scene {
                 };
                 subs.push(SubExposure { t: tk, pose });
             }
-            // The pinhole view must cover every pose: the first and last rows' windows and
-            // a few in between bound them.
-            let probes: Vec<CameraPose> = ranges
-                .iter()
-                .step_by((rows / 8).max(1))
-                .chain(ranges.last())
-                .flat_map(|r| [subs[r.start].pose, subs[r.end - 1].pose])
-                .collect();
-            let view = sensor::pinhole_for(&geom, &end, &probes, PASS1_MAX_SIDE);
+            let (view, lod) = match &self.floor_map {
+                Some(map) => (None, sensor::floor_lod(&geom, &end, map.metres_per_texel())),
+                None => {
+                    // The pinhole view must cover every pose: the first and last rows'
+                    // windows and a few in between bound them.
+                    let probes: Vec<CameraPose> = ranges
+                        .iter()
+                        .step_by((rows / 8).max(1))
+                        .chain(ranges.last())
+                        .flat_map(|r| [subs[r.start].pose, subs[r.end - 1].pose])
+                        .collect();
+                    let view = sensor::pinhole_for(&geom, &end, &probes, PASS1_MAX_SIDE);
+                    (Some(view), 0.0)
+                }
+            };
             plans.push(ExposurePlan {
                 view,
+                lod,
                 subs,
                 ranges,
                 end,
@@ -675,30 +732,49 @@ impl Scene {
                 exposure_ms: self.exposure_ms[i],
             });
         }
-        let pass1: [PixyCamera; 3] = std::array::from_fn(|i| {
-            let ExposurePlan { view, end, .. } = &plans[i];
-            let th = view.tan_half();
-            PixyCamera {
-                lens: end.position.into(),
-                yaw: pose.theta,
-                fov_deg: [
-                    2.0 * th[0].atan().to_degrees(),
-                    2.0 * th[1].atan().to_degrees(),
-                ],
-                resolution: view.size,
-                overlays: Vec::new(),
-                orientation: Some(end.rotation),
+        let source = match self.floor_map.as_mut() {
+            Some(map) => {
+                // The coarser levels a footprint needs are made once, on first need.
+                let top = plans.iter().map(|p| p.lod.ceil()).fold(0.0, f64::max);
+                let need = if top > 0.0 { top as usize } else { 0 };
+                if map.level(need.min(map.level_count() - 1)).is_none() {
+                    Arc::make_mut(map).ensure_level(need);
+                }
+                let bg = self.renderer.background();
+                if map.background() != bg {
+                    Arc::make_mut(map).set_background(bg);
+                }
+                FrameSource::Floor(Arc::clone(map))
             }
-        });
-        let mut pictures = self.spare.take().unwrap_or_default();
-        self.renderer.render_pixy_into(&pass1, &mut pictures)?;
+            None => {
+                let pass1: [PixyCamera; 3] = std::array::from_fn(|i| {
+                    let ExposurePlan { view, end, .. } = &plans[i];
+                    let view = view.as_ref().expect("a pass-1 plan has its view");
+                    let th = view.tan_half();
+                    PixyCamera {
+                        lens: end.position.into(),
+                        yaw: pose.theta,
+                        fov_deg: [
+                            2.0 * th[0].atan().to_degrees(),
+                            2.0 * th[1].atan().to_degrees(),
+                        ],
+                        resolution: view.size,
+                        overlays: Vec::new(),
+                        orientation: Some(end.rotation),
+                    }
+                });
+                let mut pictures = self.spare.take().unwrap_or_default();
+                self.renderer.render_pixy_into(&pass1, &mut pictures)?;
+                FrameSource::Pictures(pictures)
+            }
+        };
         let used = self.exposure_ms;
         let effects: [PixelEffects; 3] =
             std::array::from_fn(|i| self.faults.pixel_effects(i, t, frame));
         let deferred = DeferredFrame {
             geom,
             params: p,
-            pictures,
+            source,
             plans,
             raw_size,
             exposure_ms: used,

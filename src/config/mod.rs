@@ -45,7 +45,7 @@ pub use obstacles::{Obstacle, ObstacleShape};
 pub use output::OutputConfig;
 pub use overrides::apply_set;
 pub use plant::{Chassis, MotorModel, Motors, PlantConfig, PlantModel};
-pub use render::{OverviewMode, RenderConfig};
+pub use render::{CameraSampling, OverviewMode, RenderConfig};
 pub use robot::{Robot, Start};
 pub use scenario::{source_label, Scenario};
 pub use sensors::{SensorModel, Sensors};

@@ -12,6 +12,20 @@ pub enum OverviewMode {
     Follow,
 }
 
+/// Where the sensor models' samples come from (`render.camera_sampling`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CameraSampling {
+    /// From the floor picture itself, through the floor homography of each sub-exposure,
+    /// whenever nothing but the floor can be in a camera's view (no obstacle in the scene);
+    /// else as `pinhole`.
+    #[default]
+    Auto,
+    /// Always from a pass-1 pinhole raster of each view, resampled (the frames of versions
+    /// before `auto`, byte for byte).
+    Pinhole,
+}
+
 /// `[render]`: overview camera and video.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -22,6 +36,9 @@ pub struct RenderConfig {
     pub overview_resolution: [u32; 2],
     /// Video frame rate in simulated time, Hz.
     pub video_fps: f64,
+    /// Where the sensor models (`sensors.camera.model` other than `ideal`) take their
+    /// samples from: `auto` or `pinhole`.
+    pub camera_sampling: CameraSampling,
 }
 
 impl Default for RenderConfig {
@@ -30,6 +47,7 @@ impl Default for RenderConfig {
             overview: OverviewMode::Fixed,
             overview_resolution: [640, 480],
             video_fps: 30.0,
+            camera_sampling: CameraSampling::Auto,
         }
     }
 }

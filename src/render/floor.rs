@@ -64,7 +64,7 @@ impl TexelRect {
 
     /// The rectangle of the next (half-size) mip level that depends on this one.
     /// The rectangle cut to a `w` x `h` image.
-    fn clamped(&self, w: u32, h: u32) -> TexelRect {
+    pub(crate) fn clamped(&self, w: u32, h: u32) -> TexelRect {
         TexelRect {
             x0: self.x0.min(w),
             y0: self.y0.min(h),

@@ -26,6 +26,7 @@ mod barcode;
 mod camera;
 mod context;
 mod floor;
+pub mod floormap;
 pub mod golden;
 mod obstacles;
 mod readback;

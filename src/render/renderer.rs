@@ -849,6 +849,11 @@ impl Renderer {
         self.set_floor(floor)
     }
 
+    /// The colour shown beyond the floor's edge (8-bit RGB).
+    pub fn background(&self) -> [u8; 3] {
+        self.background
+    }
+
     /// Sets the colour shown beyond the floor's edge (8-bit RGB).
     pub fn set_background(&mut self, rgb: [u8; 3]) {
         self.background = rgb;

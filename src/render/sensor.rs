@@ -33,6 +33,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::camera::{Overlay, OverlayBlend, OverlayShape};
+use super::floormap::{FloorMap, MapLevel, Quad};
 use crate::config::{CameraParams, REFERENCE_EXPOSURE_MS};
 use crate::vision::calib::Distortion;
 
@@ -219,6 +220,101 @@ impl PinholeView {
     }
 }
 
+/// Where a sensor pass takes its samples from.
+#[derive(Debug, Clone, Copy)]
+pub enum Source<'a> {
+    /// The pass-1 pinhole view and its picture (the path with obstacles or overlays drawn
+    /// in 3D, and the reference [`expose_reference`] reads).
+    Pinhole {
+        /// The view.
+        view: &'a PinholeView,
+        /// Its picture.
+        picture: &'a RgbaImage,
+    },
+    /// The floor itself, through the floor homography of each sub-exposure (only the floor
+    /// is in view).
+    Floor(FloorSource<'a>),
+}
+
+/// The floor as a sensor pass samples it: the tiled picture and the mip level(s) that match
+/// the footprint of a sensor pixel, as the GPU's trilinear sampler picks them.
+#[derive(Debug, Clone, Copy)]
+pub struct FloorSource<'a> {
+    /// The tiled floor.
+    pub map: &'a FloorMap,
+    /// Level sampled (the finer of the two blended when `blend > 0`).
+    pub level: usize,
+    /// Weight of level `level + 1`, 0..1 (0: one bilinear sample of `level`).
+    pub blend: f32,
+}
+
+impl<'a> FloorSource<'a> {
+    /// The level(s) for a camera at `pose`: `lod` = log2 of the level-0 texels a sensor pixel
+    /// covers at the image centre (see [`floor_lod`]); at or below 0 (magnification) level 0
+    /// alone, else the two levels around it, blended by its fraction. The levels must be
+    /// made ([`FloorMap::ensure_level`] of `lod.ceil()`).
+    pub fn new(map: &'a FloorMap, lod: f64) -> Self {
+        let top = map.level_count() - 1;
+        if lod.is_nan() || lod <= 0.0 {
+            return Self {
+                map,
+                level: 0,
+                blend: 0.0,
+            };
+        }
+        let level = (lod.floor() as usize).min(top);
+        let blend = if level >= top {
+            0.0
+        } else {
+            (lod - lod.floor()) as f32
+        };
+        Self { map, level, blend }
+    }
+
+    /// The homography from a ray `(x_n, y_n, 1)` of a camera at `pose` through the floor
+    /// plane to texel coordinates of level `level` (homogeneous; texel centres at i + 0.5;
+    /// the third coordinate is the ray's z in {G}, negative for a ray going down).
+    fn homography(&self, pose: &CameraPose, level: usize) -> Matrix3<f64> {
+        let size = self.map.level(level).map_or([1, 1], MapLevel::size);
+        floor_homography(pose, self.map.extent(), size)
+    }
+}
+
+/// The homography from a ray `(x_n, y_n, 1)` of a camera at `pose` through the floor plane
+/// z = 0 to the texel coordinates of a floor picture of `size` texels covering
+/// `extent` (m) of {G} from the origin, row 0 at the north edge (homogeneous; texel centres
+/// at i + 0.5; the third coordinate is the ray's z in {G}, negative for a ray going down).
+pub fn floor_homography(pose: &CameraPose, extent: [f64; 2], size: [usize; 2]) -> Matrix3<f64> {
+    let r = pose.rotation.matrix();
+    let c = pose.position;
+    // p = C + s d, d = R r, s = -C_z / d_z: (X, Y) = (C_x d_z - C_z d_x, C_y d_z - C_z d_y) / d_z.
+    let m = Matrix3::from_rows(&[
+        r.row(2) * c.x - r.row(0) * c.z,
+        r.row(2) * c.y - r.row(1) * c.z,
+        r.row(2).into_owned(),
+    ]);
+    let (w, h) = (size[0] as f64, size[1] as f64);
+    let [ex, ey] = extent;
+    let t = Matrix3::new(w / ex, 0.0, 0.0, 0.0, -h / ey, h, 0.0, 0.0, 1.0);
+    t * m
+}
+
+/// log2 of the level-0 floor texels that one sensor pixel of `geom` covers at the image
+/// centre, for a camera at `pose` over a floor of `metres_per_texel`: the level of detail a
+/// GPU's trilinear sampler computes there (the larger of the two pixel axes).
+pub fn floor_lod(geom: &SensorGeometry, pose: &CameraPose, metres_per_texel: f64) -> f64 {
+    let Some(c) = pose.floor_point([0.0, 0.0]) else {
+        return 0.0;
+    };
+    let step = |ray: [f64; 2]| {
+        pose.floor_point(ray)
+            .map_or(f64::INFINITY, |p| (p[0] - c[0]).hypot(p[1] - c[1]))
+    };
+    let dx = step([1.0 / geom.focal[0], 0.0]);
+    let dy = step([0.0, 1.0 / geom.focal[1]]);
+    (dx.max(dy) / metres_per_texel).log2()
+}
+
 /// A pass-1 view size and field of view that covers every ray of `geom` seen from every pose
 /// of `poses`, rendered from `reference`, at the sensor's pixel density (at most `max_side`
 /// px a side).
@@ -350,12 +446,15 @@ struct Exposer<'a> {
     geom: &'a SensorGeometry,
     input: &'a ExposeInput<'a>,
     /// Homographies of the sub-exposures (row-major 3 x 3, f32: a sample position to 1e-4 px
-    /// is plenty).
+    /// is plenty): into the pass-1 view, or into the floor's texels.
     homs: Vec<[f32; 9]>,
+    /// The pass-1 picture (empty when sampling the floor).
     px: &'a [u8],
     pw: usize,
     ph: usize,
     lim: [f32; 2],
+    /// The floor's taps when sampling the floor.
+    floor: Option<FloorTaps<'a>>,
     /// Room light x exposure x gain.
     ambient: f32,
     /// Exposure x gain, for the lamp's light.
@@ -365,13 +464,26 @@ struct Exposer<'a> {
     noisy: bool,
 }
 
+/// The floor levels one exposure samples.
+struct FloorTaps<'a> {
+    level: &'a MapLevel,
+    /// Level size, texels, as f32 (the floor quad is [0, w] x [0, h] in texel coordinates).
+    size: [f32; 2],
+    /// Largest texel index, per axis.
+    lim: [f32; 2],
+    /// The next coarser level, the scale from this level's texel coordinates to its, and
+    /// its weight.
+    next: Option<(&'a MapLevel, [f32; 2], [f32; 2], f32)>,
+    /// Colour beyond the floor's edge, per channel.
+    background: [f32; 3],
+}
+
 impl<'a> Exposer<'a> {
     /// Prepares the exposure; the homographies are made only for the sensor rows `rows`
     /// takes (the others are never sampled).
     fn new(
         geom: &'a SensorGeometry,
-        view: &PinholeView,
-        picture: &'a RgbaImage,
+        source: Source<'a>,
         input: &'a ExposeInput<'a>,
         rows: impl Fn(usize) -> bool,
     ) -> Self {
@@ -390,12 +502,46 @@ impl<'a> Exposer<'a> {
                 if !w {
                     return [0.0; 9];
                 }
-                let m = view.homography(&s.pose);
+                let m = match source {
+                    Source::Pinhole { view, .. } => view.homography(&s.pose),
+                    Source::Floor(f) => f.homography(&s.pose, f.level),
+                };
                 std::array::from_fn(|k| m[(k / 3, k % 3)] as f32)
             })
             .collect();
         let scale = input.exposure_ms / REFERENCE_EXPOSURE_MS;
-        let (pw, ph) = picture.dimensions();
+        let (px, pw, ph, floor): (&[u8], usize, usize, _) = match source {
+            Source::Pinhole { picture, .. } => {
+                let (w, h) = picture.dimensions();
+                (picture.as_raw(), w as usize, h as usize, None)
+            }
+            Source::Floor(f) => {
+                let level = f
+                    .map
+                    .level(f.level)
+                    .expect("the floor source's levels are made");
+                let [w, h] = level.size();
+                let next = (f.blend > 0.0).then(|| f.map.level(f.level + 1)).flatten();
+                let next = next.map(|n| {
+                    let [nw, nh] = n.size();
+                    (
+                        n,
+                        [nw as f32 / w as f32, nh as f32 / h as f32],
+                        [(nw - 1) as f32, (nh - 1) as f32],
+                        f.blend,
+                    )
+                });
+                let bg = f.map.background();
+                let taps = FloorTaps {
+                    level,
+                    size: [w as f32, h as f32],
+                    lim: [(w - 1) as f32, (h - 1) as f32],
+                    next,
+                    background: bg.map(f32::from),
+                };
+                (&[][..], w, h, Some(taps))
+            }
+        };
         let (shot2, read2) = (p.noise[0] * p.noise[0], p.noise[1] * p.noise[1]);
         // Light without the lamp and vignetting, and the gain, folded into one factor.
         let base = (scale * p.gain) as f32;
@@ -403,10 +549,11 @@ impl<'a> Exposer<'a> {
             geom,
             input,
             homs,
-            px: picture.as_raw(),
-            pw: pw as usize,
-            ph: ph as usize,
+            px,
+            pw,
+            ph,
             lim: [(pw - 1) as f32, (ph - 1) as f32],
+            floor,
             ambient: p.ambient as f32 * base,
             lamp_gain: base,
             shot2,
@@ -517,6 +664,121 @@ impl<'a> Exposer<'a> {
         }
     }
 
+    /// [`Self::accumulate`] from the floor: for each ray of `rays`, the sum over the
+    /// sub-exposures `hs` (floor homographies) of its bilinear samples of colour channel `ch`
+    /// of the floor's level (blended with the next level when the footprint lies between
+    /// two), or the background where the ray misses the floor.
+    ///
+    /// Rays go in batches of [`BATCH`]; a first pass takes the box that the batch's samples
+    /// cover over every sub-exposure, and when the floor's uniformity pyramid says every
+    /// texel those samples read holds one value v, each sum is `n v` with no texel loads
+    /// (exactly what the loads would give: the blend of equal values is that value, and sums
+    /// of at most 16 integers of 8 bits are exact in f32). Other batches take every sample.
+    #[inline(always)]
+    fn accumulate_floor(&self, ch: usize, rays: &[[f32; 2]], hs: &[[f32; 9]], acc: &mut [f32]) {
+        acc.fill(0.0);
+        let Some(f) = self.floor.as_ref() else {
+            return;
+        };
+        let n = rays.len().min(acc.len());
+        let (rays, acc) = (&rays[..n], &mut acc[..n]);
+        let data = f.level.data(ch);
+        let bg = f.background[ch];
+        let [w, h] = f.size;
+        let [xmax, ymax] = f.lim;
+        let nsub = hs.len() as f32;
+        for (accs, rs) in acc.chunks_mut(BATCH).zip(rays.chunks(BATCH)) {
+            let k = rs.len();
+            // Lanes past the end repeat the last ray (their sums are not kept).
+            let lane: [[f32; 2]; BATCH] = std::array::from_fn(|j| rs[j.min(k - 1)]);
+            // Pass 1: the box of the batch's positions over every sub-exposure.
+            let mut lo = [[f32::INFINITY; BATCH]; 2];
+            let mut hi = [[f32::NEG_INFINITY; BATCH]; 2];
+            let mut all_in = [true; BATCH];
+            let mut all_out = [true; BATCH];
+            for m in hs {
+                for j in 0..BATCH {
+                    let [rx, ry] = lane[j];
+                    let qz = m[6] * rx + m[7] * ry + m[8];
+                    let u = (m[0] * rx + m[1] * ry + m[2]) / qz;
+                    let v = (m[3] * rx + m[4] * ry + m[5]) / qz;
+                    let inside = qz < 0.0 && u >= 0.0 && u <= w && v >= 0.0 && v <= h;
+                    all_in[j] &= inside;
+                    all_out[j] &= !inside;
+                    lo[0][j] = lo[0][j].min(u);
+                    hi[0][j] = hi[0][j].max(u);
+                    lo[1][j] = lo[1][j].min(v);
+                    hi[1][j] = hi[1][j].max(v);
+                }
+            }
+            if all_out.iter().all(|&o| o) {
+                accs.iter_mut().for_each(|a| *a = nsub * bg);
+                continue;
+            }
+            if all_in.iter().all(|&i| i) {
+                let fold = |a: &[f32; BATCH], min: bool| {
+                    a.iter()
+                        .copied()
+                        .fold(a[0], |x, y| if min { x.min(y) } else { x.max(y) })
+                };
+                let bx = [fold(&lo[0], true), fold(&hi[0], false)];
+                let by = [fold(&lo[1], true), fold(&hi[1], false)];
+                // Texel indices of the samples' top-left texels, as `bilinear` takes them.
+                let ix = |u: f32, lim: f32| (u - 0.5).clamp(0.0, lim) as usize;
+                let mut uniform = f.level.uniform_over(
+                    ch,
+                    ix(bx[0], xmax),
+                    ix(bx[1], xmax),
+                    ix(by[0], ymax),
+                    ix(by[1], ymax),
+                );
+                if let (Some(v), Some((next, scale, lim, _))) = (uniform, f.next) {
+                    let other = next.uniform_over(
+                        ch,
+                        ix(bx[0] * scale[0], lim[0]),
+                        ix(bx[1] * scale[0], lim[0]),
+                        ix(by[0] * scale[1], lim[1]),
+                        ix(by[1] * scale[1], lim[1]),
+                    );
+                    if other != Some(v) {
+                        uniform = None;
+                    }
+                }
+                if let Some(v) = uniform {
+                    accs.iter_mut().for_each(|a| *a = nsub * f32::from(v));
+                    continue;
+                }
+            }
+            // Pass 2: every sample.
+            for m in hs {
+                for j in 0..k {
+                    let [rx, ry] = lane[j];
+                    let qz = m[6] * rx + m[7] * ry + m[8];
+                    let u = (m[0] * rx + m[1] * ry + m[2]) / qz;
+                    let v = (m[3] * rx + m[4] * ry + m[5]) / qz;
+                    let inside = qz < 0.0 && u >= 0.0 && u <= w && v >= 0.0 && v <= h;
+                    let mut s = bg;
+                    if inside {
+                        s = bilinear(f.level, data, ch, u, v, xmax, ymax);
+                        if let Some((next, scale, lim, blend)) = f.next {
+                            let c = bilinear(
+                                next,
+                                next.data(ch),
+                                ch,
+                                u * scale[0],
+                                v * scale[1],
+                                lim[0],
+                                lim[1],
+                            );
+                            s += (c - s) * blend;
+                        }
+                    }
+                    accs[j] += s;
+                }
+            }
+        }
+    }
+
     /// The raw sample of sensor pixel (`col`, `row`) from the sum `acc` of its `n`
     /// sub-exposure samples: light, overlays, noise, 8-bit rounding.
     #[inline(always)]
@@ -546,6 +808,77 @@ impl<'a> Exposer<'a> {
         }
         round_u8(v)
     }
+
+    /// [`Self::finish`] of the pixels (`col0 + 2 j`, `row`) from the sums `acc[j]`, into
+    /// `out[j]`: the same operations in the same order, so the same bytes, done in passes
+    /// over short runs of pixels (light, noise, rounding) that the compiler can keep on
+    /// vector registers.
+    #[inline(always)]
+    fn finish_run(&self, row: usize, col0: usize, acc: &[f32], n: usize, out: &mut [u8]) {
+        let k = acc.len().min(out.len());
+        let input = self.input;
+        let p = input.params;
+        if p.lamp || !input.overlays.is_empty() {
+            for j in 0..k {
+                out[j] = self.finish(col0 + 2 * j, row, acc[j], n);
+            }
+            return;
+        }
+        const RUN: usize = 64;
+        let first = row * self.geom.size[0] + col0;
+        let vig = &self.geom.vignette[first..];
+        let inv = 1.0 / n.max(1) as f32;
+        let light = self.ambient;
+        let gain = p.gain;
+        for (c, (accs, outs)) in acc[..k]
+            .chunks(RUN)
+            .zip(out[..k].chunks_mut(RUN))
+            .enumerate()
+        {
+            let m = accs.len();
+            let at = c * RUN;
+            let mut v = [0f64; RUN];
+            for j in 0..m {
+                let albedo = accs[j] * inv;
+                v[j] = f64::from(albedo * light * vig[2 * (at + j)]);
+            }
+            if self.noisy {
+                let mut g = [0f64; RUN];
+                for (j, g) in g.iter_mut().enumerate().take(m) {
+                    *g = gaussian(input.seed, (first + 2 * (at + j)) as u64);
+                }
+                for j in 0..m {
+                    let var = self.shot2 * (v[j] / gain).max(0.0) + self.read2;
+                    v[j] += gain * var.sqrt() * g[j];
+                }
+            }
+            for j in 0..m {
+                outs[j] = round_u8(v[j]);
+            }
+        }
+    }
+}
+
+/// Bilinear sample of channel `ch` of a tiled floor level at texel coordinates (`u`, `v`)
+/// (texel centres at i + 0.5; clamped to the edge, `xmax`, `ymax` the largest indices).
+#[inline(always)]
+fn bilinear(level: &MapLevel, data: &[u8], ch: usize, u: f32, v: f32, xmax: f32, ymax: f32) -> f32 {
+    let x = (u - 0.5).clamp(0.0, xmax);
+    let y = (v - 0.5).clamp(0.0, ymax);
+    let (x0, y0) = (x as usize, y as usize);
+    match level.quad(ch, x0, y0) {
+        Quad::Uniform(c) => f32::from(c),
+        Quad::Mixed(i) => {
+            const S: usize = super::floormap::TILE + 1;
+            let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+            let quad = &data[i..=i + S + 1];
+            let (a, b) = (f32::from(quad[0]), f32::from(quad[1]));
+            let (c, d) = (f32::from(quad[S]), f32::from(quad[S + 1]));
+            let top = a + (b - a) * fx;
+            let bot = c + (d - c) * fx;
+            top + (bot - top) * fy
+        }
+    }
 }
 
 /// Rays per batch of [`Exposer::accumulate`]: eight f32 lanes.
@@ -555,30 +888,35 @@ const BATCH: usize = 8;
 /// library call `round` is on the baseline x86-64 target.
 #[inline(always)]
 fn round_u8(v: f64) -> u8 {
-    if v.is_nan() || v < 0.0 {
-        return 0;
-    }
-    if v >= 254.5 {
-        return 255;
-    }
-    // 0 <= v < 254.5: the truncation is the floor, and v - floor(v) is exact.
-    let i = v as u32;
-    (i + u32::from(v - f64::from(i) >= 0.5)) as u8
+    // NaN and negatives to 0 (`f64::max` takes the number over a NaN, where `clamp` would
+    // keep the NaN), at most 255.
+    #[allow(clippy::manual_clamp)]
+    let c = v.max(0.0).min(255.0);
+    // 0 <= c <= 255: the truncation is the floor, c - floor(c) is exact, and c >= 254.5
+    // rounds to 255 either way.
+    let i = c as u32;
+    (i + u32::from(c - f64::from(i) >= 0.5)) as u8
 }
 
-/// The raw Bayer frame (one byte per sensor pixel, row-major, `geom.size`) of one camera.
+/// The raw Bayer frame (one byte per sensor pixel, row-major, `geom.size`) of one camera,
+/// from its pass-1 view.
 pub fn expose(
     geom: &SensorGeometry,
     view: &PinholeView,
     picture: &RgbaImage,
     input: &ExposeInput<'_>,
 ) -> Vec<u8> {
+    expose_from(geom, Source::Pinhole { view, picture }, input)
+}
+
+/// [`expose`] from any [`Source`].
+pub fn expose_from(geom: &SensorGeometry, source: Source<'_>, input: &ExposeInput<'_>) -> Vec<u8> {
     let [w, h] = geom.size;
-    let ex = Exposer::new(geom, view, picture, input, |_| true);
+    let ex = Exposer::new(geom, source, input, |_| true);
     let mut out = vec![0u8; w * h];
     out.par_chunks_mut(w).enumerate().for_each_init(
-        || (Vec::new(), Vec::new()),
-        |(rays, acc), (row, line)| {
+        || (Vec::new(), Vec::new(), Vec::new()),
+        |(rays, acc, px), (row, line)| {
             let hs = ex.row_homs(row);
             let row_rays = &geom.rays32[row * w..(row + 1) * w];
             // A row holds two colours, one on the even and one on the odd columns: each in
@@ -589,10 +927,17 @@ pub fn expose(
                 rays.extend(row_rays.iter().skip(parity).step_by(2));
                 acc.clear();
                 acc.resize(rays.len(), 0.0f32);
-                ex.accumulate(ex.channel(bayer_channel(parity, row)), rays, hs, acc);
-                for (j, &sum) in acc.iter().enumerate() {
-                    let col = 2 * j + parity;
-                    line[col] = ex.finish(col, row, sum, hs.len());
+                let ch = bayer_channel(parity, row);
+                if ex.floor.is_some() {
+                    ex.accumulate_floor(ch, rays, hs, acc);
+                } else {
+                    ex.accumulate(ex.channel(ch), rays, hs, acc);
+                }
+                px.clear();
+                px.resize(acc.len(), 0);
+                ex.finish_run(row, parity, acc, hs.len(), px);
+                for (j, &v) in px.iter().enumerate() {
+                    line[2 * j + parity] = v;
                 }
             }
         },
@@ -686,6 +1031,110 @@ pub fn expose_reference(
     out
 }
 
+/// The raw Bayer frame of one camera sampling the floor directly, as a plain per-pixel
+/// loop over the floor's mip pictures (`levels`, level 0 first, as [`super::build_mips`]
+/// makes them, covering `extent` m, `background` beyond): the reference that the tiled
+/// [`Source::Floor`] passes ([`expose_from`], [`expose_working_from`]) are tested to match
+/// byte for byte. `lod` picks the levels as [`FloorSource::new`] does.
+pub fn expose_floor_reference(
+    geom: &SensorGeometry,
+    levels: &[RgbaImage],
+    extent: [f64; 2],
+    background: [u8; 3],
+    lod: f64,
+    input: &ExposeInput<'_>,
+) -> Vec<u8> {
+    let [w, h] = geom.size;
+    let p = input.params;
+    let top = levels.len() - 1;
+    let (level, blend) = if lod > 0.0 {
+        let l = (lod.floor() as usize).min(top);
+        (
+            l,
+            if l >= top {
+                0.0
+            } else {
+                (lod - lod.floor()) as f32
+            },
+        )
+    } else {
+        (0, 0.0)
+    };
+    let dims = |l: usize| [levels[l].width() as usize, levels[l].height() as usize];
+    let homs: Vec<[f32; 9]> = input
+        .subs
+        .iter()
+        .map(|s| {
+            let m = floor_homography(&s.pose, extent, dims(level));
+            std::array::from_fn(|k| m[(k / 3, k % 3)] as f32)
+        })
+        .collect();
+    let sample = |pic: &RgbaImage, u: f32, v: f32, ch: usize| -> f32 {
+        let (pw, ph) = (pic.width() as usize, pic.height() as usize);
+        let x = (u - 0.5).clamp(0.0, (pw - 1) as f32);
+        let y = (v - 0.5).clamp(0.0, (ph - 1) as f32);
+        let (x0, y0) = (x as usize, y as usize);
+        let (x1, y1) = ((x0 + 1).min(pw - 1), (y0 + 1).min(ph - 1));
+        let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+        let at = |xx: usize, yy: usize| f32::from(pic.as_raw()[(yy * pw + xx) * 4 + ch]);
+        let (a, b) = (at(x0, y0), at(x1, y0));
+        let (c, d) = (at(x0, y1), at(x1, y1));
+        let top = a + (b - a) * fx;
+        let bot = c + (d - c) * fx;
+        top + (bot - top) * fy
+    };
+    let [lw, lh] = dims(level);
+    let scale = (blend > 0.0).then(|| {
+        let [nw, nh] = dims(level + 1);
+        [nw as f32 / lw as f32, nh as f32 / lh as f32]
+    });
+    let (shot2, read2) = (p.noise[0] * p.noise[0], p.noise[1] * p.noise[1]);
+    let base = (input.exposure_ms / REFERENCE_EXPOSURE_MS * p.gain) as f32;
+    let mut out = vec![0u8; w * h];
+    for (row, line) in out.chunks_mut(w).enumerate() {
+        let range = input.rows[row].clone();
+        let inv_n = 1.0 / range.len().max(1) as f32;
+        for (col, o) in line.iter_mut().enumerate() {
+            let ch = bayer_channel(col, row);
+            let [rx, ry] = geom.rays32[row * w + col];
+            let mut acc = 0.0f32;
+            for m in &homs[range.clone()] {
+                let qz = m[6] * rx + m[7] * ry + m[8];
+                let u = (m[0] * rx + m[1] * ry + m[2]) / qz;
+                let v = (m[3] * rx + m[4] * ry + m[5]) / qz;
+                let inside = qz < 0.0 && u >= 0.0 && u <= lw as f32 && v >= 0.0 && v <= lh as f32;
+                let mut s = f32::from(background[ch]);
+                if inside {
+                    s = sample(&levels[level], u, v, ch);
+                    if let Some(k) = scale {
+                        let c = sample(&levels[level + 1], u * k[0], v * k[1], ch);
+                        s += (c - s) * blend;
+                    }
+                }
+                acc += s;
+            }
+            let albedo = acc * inv_n;
+            let mut light = p.ambient as f32 * base;
+            if p.lamp {
+                if let Some(fp) = input.lamp_pose.floor_point(geom.rays[row * w + col]) {
+                    light += lamp_irradiance(&input.lamp_pose, fp) as f32 * base;
+                }
+            }
+            let mut v = f64::from(albedo * light * geom.vignette[row * w + col]);
+            let video = [(col as f64 + 0.5) / 2.0, (row as f64 + 0.5) / 2.0];
+            for ov in input.overlays {
+                v = blend_overlay(ov, video, ch, v);
+            }
+            if shot2 > 0.0 || read2 > 0.0 {
+                let var = shot2 * (v / p.gain).max(0.0) + read2;
+                v += p.gain * var.sqrt() * gaussian(input.seed, (row * w + col) as u64);
+            }
+            *o = v.round().clamp(0.0, 255.0) as u8;
+        }
+    }
+    out
+}
+
 /// Columns of the line program's working image (see `vision::capture`).
 pub const WORKING_WIDTH: usize = 636;
 /// Rows of the line program's working image.
@@ -704,19 +1153,32 @@ pub fn expose_working(
     picture: &RgbaImage,
     input: &ExposeInput<'_>,
 ) -> Option<Vec<u8>> {
+    expose_working_from(geom, Source::Pinhole { view, picture }, input)
+}
+
+/// [`expose_working`] from any [`Source`].
+pub fn expose_working_from(
+    geom: &SensorGeometry,
+    source: Source<'_>,
+    input: &ExposeInput<'_>,
+) -> Option<Vec<u8>> {
     let [w, h] = geom.size;
     if w != 632 || h != 4 * WORKING_HEIGHT {
         return None;
     }
-    let ex = Exposer::new(geom, view, picture, input, |r| r % 4 < 2);
-    // Only greens are read: a plane of them is a quarter of the picture for the caches.
-    let greens: Vec<u8> = picture
-        .as_raw()
-        .iter()
-        .skip(1)
-        .step_by(4)
-        .copied()
-        .collect();
+    let ex = Exposer::new(geom, source, input, |r| r % 4 < 2);
+    // Only greens are read: from the pass-1 picture, a plane of them is a quarter of the
+    // picture for the caches.
+    let greens: Vec<u8> = match source {
+        Source::Pinhole { picture, .. } => picture
+            .as_raw()
+            .iter()
+            .skip(1)
+            .step_by(4)
+            .copied()
+            .collect(),
+        Source::Floor(_) => Vec::new(),
+    };
     let green = Plane {
         px: &greens,
         step: 1,
@@ -732,11 +1194,19 @@ pub fn expose_working(
             let rays = &geom.green_rays[r * 2 * HALF..(r + 1) * 2 * HALF];
             let (ht, hb) = (ex.row_homs(top), ex.row_homs(bottom));
             let mut acc = [[0f32; HALF]; 2];
-            ex.accumulate(green, &rays[..HALF], ht, &mut acc[0]);
-            ex.accumulate(green, &rays[HALF..], hb, &mut acc[1]);
+            if ex.floor.is_some() {
+                ex.accumulate_floor(1, &rays[..HALF], ht, &mut acc[0]);
+                ex.accumulate_floor(1, &rays[HALF..], hb, &mut acc[1]);
+            } else {
+                ex.accumulate(green, &rays[..HALF], ht, &mut acc[0]);
+                ex.accumulate(green, &rays[HALF..], hb, &mut acc[1]);
+            }
+            let mut px = [[0u8; HALF]; 2];
+            ex.finish_run(top, 1, &acc[0], ht.len(), &mut px[0]);
+            ex.finish_run(bottom, 0, &acc[1], hb.len(), &mut px[1]);
             for j in 0..HALF {
-                line[2 * j] = ex.finish(2 * j, bottom, acc[1][j], hb.len());
-                line[2 * j + 1] = ex.finish(2 * j + 1, top, acc[0][j], ht.len());
+                line[2 * j] = px[1][j];
+                line[2 * j + 1] = px[0][j];
             }
             let (even, odd) = (line[w - 2], line[w - 1]);
             for (c, o) in line.iter_mut().enumerate().skip(w) {
@@ -1014,6 +1484,78 @@ mod tests {
             let working = expose_working(&g, &view, &picture, &input).expect("stock sensor");
             let want = crate::vision::WorkingImage::from_bayer(632, 416, &reference).unwrap();
             assert_eq!(&working[..], want.pixels(), "lamp {lamp}");
+        }
+    }
+
+    /// The tiled floor passes against the plain floor loop, byte for byte: a floor with a
+    /// line, speckles and an edge beyond which the background shows, a moving camera (blur,
+    /// rolling shutter), lamp and overlays, at a footprint on level 0 and between two levels.
+    #[test]
+    fn floor_passes_match_the_floor_reference() {
+        use crate::render::floormap::FloorMap;
+        use crate::render::{build_mips, FloorImage};
+        let mut p = CameraParams::preset(CameraModel::Pixy2);
+        let g = SensorGeometry::new([316, 208], [60.0, 40.0], &p);
+        // 1.2 m x 0.8 m of 2 mm texels: a dark band, a few specks, uniform elsewhere.
+        let rgba = RgbaImage::from_fn(600, 400, |x, y| {
+            let band = (x as i64 - 300 - (y as i64) / 3).abs() < 9;
+            let speck = splitmix(u64::from(x) << 32 | u64::from(y)).is_multiple_of(4000);
+            let v = if band {
+                30
+            } else if speck {
+                120
+            } else {
+                200
+            };
+            image::Rgba([v, v - 10, v / 2, 255])
+        });
+        let floor = FloorImage {
+            rgba,
+            metres_per_texel: 0.002,
+        };
+        let levels = build_mips(&floor.rgba);
+        let bg = [96, 90, 80];
+        let mut map = FloorMap::new(&floor, bg);
+        map.ensure_level(levels.len() - 1);
+        let (times, rows) = schedule(0.0, 0.010, 0.012, 416, 5);
+        let overlays = [
+            Overlay::blob([100.0, 80.0], 30.0, [25, 22, 20]),
+            Overlay::glare([250.0, 150.0], 40.0, 0.8),
+        ];
+        // Near the floor's edge (background in view), low (level 0) and high (blended).
+        for (x0, z, lamp, ov) in [
+            (0.95, 0.45, false, &overlays[..0]),
+            (0.6, 0.45, true, &overlays[..]),
+            (0.6, 1.3, false, &overlays[..0]),
+        ] {
+            p.lamp = lamp;
+            let at = |t: f64| CameraPose::straight_down([x0 + 0.8 * t, 0.4, z], 0.3 + 1.5 * t);
+            let subs: Vec<SubExposure> = times
+                .iter()
+                .map(|&t| SubExposure { t, pose: at(t) })
+                .collect();
+            let input = ExposeInput {
+                params: &p,
+                exposure_ms: 10.0,
+                subs: &subs,
+                rows: &rows,
+                lamp_pose: at(0.0),
+                overlays: ov,
+                seed: 7,
+            };
+            let lod = floor_lod(&g, &at(0.0), floor.metres_per_texel);
+            assert_eq!(lod > 0.0, z > 1.0, "lod {lod} at height {z}");
+            let reference = expose_floor_reference(&g, &levels, floor.extent(), bg, lod, &input);
+            let src = Source::Floor(FloorSource::new(&map, lod));
+            let full = expose_from(&g, src, &input);
+            let differ = reference.iter().zip(&full).filter(|(a, b)| a != b).count();
+            assert_eq!(differ, 0, "x {x0} z {z}: {differ} samples differ");
+            // The frame shows the band, the floor and (at the edge) the background.
+            let values: std::collections::BTreeSet<u8> = full.iter().copied().collect();
+            assert!(values.len() > 50, "x {x0} z {z}: {} values", values.len());
+            let working = expose_working_from(&g, src, &input).expect("stock sensor");
+            let want = crate::vision::WorkingImage::from_bayer(632, 416, &reference).unwrap();
+            assert_eq!(&working[..], want.pixels(), "x {x0} z {z}");
         }
     }
 

@@ -519,12 +519,18 @@ fn golden_dir() -> PathBuf {
 /// under the default tolerance. `ideal`'s goldens are checked unchanged by `render_golden`.
 #[test]
 fn pixy2_golden_frames_match() {
-    let mut scene = open(&["sensors.camera.model=pixy2"]);
     let mut named: Vec<(String, RgbaImage)> = Vec::new();
-    for (name, pose) in [("start", start_pose()), ("oncircle", on_circle_pose())] {
-        let views = scene.render_views(&pose, 0.0, 0).unwrap();
-        for (k, v) in views.into_iter().enumerate() {
-            named.push((format!("pixy2-{name}-pixy{}", k + 1), v));
+    // The default samples the floor directly; `pinhole` keeps the pass-1 raster of earlier
+    // versions (its goldens are those versions' frames, unchanged).
+    for (sampling, prefix) in [("auto", "pixy2"), ("pinhole", "pixy2-pinhole")] {
+        let set = format!("render.camera_sampling={sampling}");
+        let mut scene = open(&["sensors.camera.model=pixy2", &set]);
+        assert_eq!(scene.samples_floor(), sampling == "auto");
+        for (name, pose) in [("start", start_pose()), ("oncircle", on_circle_pose())] {
+            let views = scene.render_views(&pose, 0.0, 0).unwrap();
+            for (k, v) in views.into_iter().enumerate() {
+                named.push((format!("{prefix}-{name}-pixy{}", k + 1), v));
+            }
         }
     }
     let set: Vec<(&str, &RgbaImage)> = named.iter().map(|(n, i)| (n.as_str(), i)).collect();

@@ -229,3 +229,16 @@ fn every_shipped_scenario_passes_check() {
     }
     assert!(n >= 8, "{n} scenarios");
 }
+
+#[test]
+fn an_unknown_camera_sampling_is_refused_with_the_values_allowed() {
+    refused(
+        &check_fig5(&["render.camera_sampling=gpu"]),
+        "built-in paper-fig5",
+        "render.camera_sampling",
+        "expected `auto` or `pinhole`",
+    );
+    assert!(check_fig5(&["render.camera_sampling=pinhole"])
+        .status
+        .success());
+}

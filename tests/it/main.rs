@@ -8,6 +8,7 @@ mod architecture;
 mod camera_model;
 mod camera_model_loop;
 mod camera_pipeline;
+mod camera_sampling;
 mod cli;
 mod config_check;
 mod controllers;

@@ -3,7 +3,8 @@
 //! working images must be byte-identical to capturing the full raw frame
 //! (`WorkingImage::from_bayer` of `Scene::render_frame`), and its deferred full frame must be
 //! the full frame itself, with motion blur, the rolling shutter, noise, the lamp, lens
-//! overlays (occlusion, glare), the faulted gain, noise and light level, and auto exposure.
+//! overlays (occlusion, glare), the faulted gain, noise and light level, and auto exposure;
+//! from the floor source (the default) and from the pass-1 pinhole raster.
 
 use crate::render_common::*;
 use nalgebra::Isometry3;
@@ -88,6 +89,10 @@ fn working_images_match_the_full_frame_with_blur_shutter_and_noise() {
     let sc = scenario("", &[]);
     let p = sc.sensors.camera.effective();
     assert!(p.motion_blur && p.rolling_shutter_ms > 0.0 && p.noise[0] > 0.0);
+    assert_eq!(compare(&sc, 4), 4);
+    // The same through the pass-1 pinhole raster.
+    let sc = scenario("", &["render.camera_sampling=pinhole"]);
+    assert!(!open(&sc).samples_floor());
     assert_eq!(compare(&sc, 4), 4);
 }
 
