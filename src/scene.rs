@@ -294,6 +294,8 @@ impl Scene {
         let repaints = faults.iter().any(|(_, f)| paints_floor(&f.kind));
         let camera = sc.sensors.camera.effective();
         let obstacles = crate::render::ObstacleDraw::of_scenario(sc);
+        // The ideal pinhole stays a GPU raster: on the software adapter too, the sampler
+        // below costs more than llvmpipe's raster of three 316 x 208 views.
         let floor_map = (!camera.is_pinhole()
             && obstacles.is_empty()
             && sc.render.camera_sampling == crate::config::CameraSampling::Auto)

@@ -169,9 +169,10 @@ impl MapLevel {
     ) -> Option<u8> {
         let (tx0, tx1, ty0, ty1) = (x0 / TILE, x1 / TILE, y0 / TILE, y1 / TILE);
         let pyramid = &self.channels[ch].pyramid;
-        // The finest step at which the box spans at most 2 x 2 cells.
+        // The finest step at which the box spans at most 4 x 4 cells (few look-ups, and a
+        // box that comes near other paint is still told uniform).
         let mut p = 0;
-        while p + 1 < pyramid.len() && ((tx1 >> p) - (tx0 >> p) > 1 || (ty1 >> p) - (ty0 >> p) > 1)
+        while p + 1 < pyramid.len() && ((tx1 >> p) - (tx0 >> p) > 3 || (ty1 >> p) - (ty0 >> p) > 3)
         {
             p += 1;
         }

@@ -303,6 +303,11 @@ pub fn floor_homography(pose: &CameraPose, extent: [f64; 2], size: [usize; 2]) -
 /// centre, for a camera at `pose` over a floor of `metres_per_texel`: the level of detail a
 /// GPU's trilinear sampler computes there (the larger of the two pixel axes).
 pub fn floor_lod(geom: &SensorGeometry, pose: &CameraPose, metres_per_texel: f64) -> f64 {
+    floor_lod_at(geom.focal, pose, metres_per_texel)
+}
+
+/// [`floor_lod`] for a camera of focal lengths `focal` (px).
+pub fn floor_lod_at(focal: [f64; 2], pose: &CameraPose, metres_per_texel: f64) -> f64 {
     let Some(c) = pose.floor_point([0.0, 0.0]) else {
         return 0.0;
     };
@@ -310,8 +315,8 @@ pub fn floor_lod(geom: &SensorGeometry, pose: &CameraPose, metres_per_texel: f64
         pose.floor_point(ray)
             .map_or(f64::INFINITY, |p| (p[0] - c[0]).hypot(p[1] - c[1]))
     };
-    let dx = step([1.0 / geom.focal[0], 0.0]);
-    let dy = step([0.0, 1.0 / geom.focal[1]]);
+    let dx = step([1.0 / focal[0], 0.0]);
+    let dy = step([0.0, 1.0 / focal[1]]);
     (dx.max(dy) / metres_per_texel).log2()
 }
 
@@ -478,6 +483,245 @@ struct FloorTaps<'a> {
     background: [f32; 3],
 }
 
+impl<'a> FloorTaps<'a> {
+    /// The taps of a floor source (its levels must be made).
+    fn new(f: FloorSource<'a>) -> Self {
+        let level = f
+            .map
+            .level(f.level)
+            .expect("the floor source's levels are made");
+        let [w, h] = level.size();
+        let next = (f.blend > 0.0).then(|| f.map.level(f.level + 1)).flatten();
+        let next = next.map(|n| {
+            let [nw, nh] = n.size();
+            (
+                n,
+                [nw as f32 / w as f32, nh as f32 / h as f32],
+                [(nw - 1) as f32, (nh - 1) as f32],
+                f.blend,
+            )
+        });
+        Self {
+            level,
+            size: [w as f32, h as f32],
+            lim: [(w - 1) as f32, (h - 1) as f32],
+            next,
+            background: f.map.background().map(f32::from),
+        }
+    }
+
+    /// [`Exposer::accumulate`] from the floor: for each ray of `rays`, the sum over the
+    /// sub-exposures `hs` (floor homographies) of its bilinear samples of colour channel `ch`
+    /// of the floor's level (blended with the next level when the footprint lies between
+    /// two), or the background where the ray misses the floor.
+    ///
+    /// Whenever the floor's uniformity pyramid says that every texel a run of rays reads over
+    /// every sub-exposure holds one value v, each of their sums is `n v` with no texel loads
+    /// (exactly what the loads would give: the blend of equal values is that value, and sums
+    /// of at most 16 integers of 8 bits are exact in f32). Rays go in blocks of [`BLOCK`]:
+    /// the box of a block's samples is bounded from its two end rays at every sub-exposure
+    /// (a homography maps the chord between them to the segment between their images) grown
+    /// by how far the block's rays stray from that chord (lens distortion bends a row of
+    /// rays) times the homography's largest stretch there, with a margin. A block that is not
+    /// uniform goes in batches of [`BATCH`], whose box is taken from every sample position;
+    /// a batch that is not uniform either takes every sample.
+    #[inline(always)]
+    fn accumulate(&self, ch: usize, rays: &[[f32; 2]], hs: &[[f32; 9]], acc: &mut [f32]) {
+        let n = rays.len().min(acc.len());
+        let (rays, acc) = (&rays[..n], &mut acc[..n]);
+        let nsub = hs.len() as f32;
+        for (accs, rs) in acc.chunks_mut(BLOCK).zip(rays.chunks(BLOCK)) {
+            if rs.len() == BLOCK && !hs.is_empty() {
+                if let Some(v) = self.block_uniform(ch, rs, hs) {
+                    accs.iter_mut().for_each(|a| *a = nsub * f32::from(v));
+                    continue;
+                }
+            }
+            self.accumulate_batches(ch, rs, hs, accs);
+        }
+    }
+
+    /// The one value every texel that the rays `rs` read over the sub-exposures `hs` holds,
+    /// when the pyramid can tell (see [`Self::accumulate`]); `None` otherwise.
+    #[inline(always)]
+    fn block_uniform(&self, ch: usize, rs: &[[f32; 2]], hs: &[[f32; 9]]) -> Option<u8> {
+        let (r0, r1) = (rs[0], rs[rs.len() - 1]);
+        // How far the rays stray from the chord r0 -> r1 (normalised image units).
+        let d = [r1[0] - r0[0], r1[1] - r0[1]];
+        let len2 = d[0] * d[0] + d[1] * d[1];
+        let mut stray = 0f32;
+        for r in &rs[1..rs.len() - 1] {
+            let e = [r[0] - r0[0], r[1] - r0[1]];
+            let t = if len2 > 0.0 {
+                ((e[0] * d[0] + e[1] * d[1]) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let (ox, oy) = (e[0] - t * d[0], e[1] - t * d[1]);
+            stray = stray.max(ox.abs() + oy.abs());
+        }
+        let [w, h] = self.size;
+        let mut lo = [f32::INFINITY; 2];
+        let mut hi = [f32::NEG_INFINITY; 2];
+        let mut stretch = 0f32;
+        for m in hs {
+            for r in [r0, r1] {
+                let qz = m[6] * r[0] + m[7] * r[1] + m[8];
+                if qz.is_nan() || qz >= 0.0 {
+                    return None;
+                }
+                let u = (m[0] * r[0] + m[1] * r[1] + m[2]) / qz;
+                let v = (m[3] * r[0] + m[4] * r[1] + m[5]) / qz;
+                lo = [lo[0].min(u), lo[1].min(v)];
+                hi = [hi[0].max(u), hi[1].max(v)];
+                // |d(u, v) / d(ray)| (the sum of the Jacobian's absolute entries bounds it).
+                let j = ((m[0] - u * m[6]).abs()
+                    + (m[1] - u * m[7]).abs()
+                    + (m[3] - v * m[6]).abs()
+                    + (m[4] - v * m[7]).abs())
+                    / qz.abs();
+                stretch = stretch.max(j);
+            }
+        }
+        // Twice the stretch at the ends bounds it over the block; a hundredth of a texel for
+        // the rounding of the positions.
+        let grow = 2.0 * stretch * stray + 0.01;
+        let (bx, by) = ([lo[0] - grow, hi[0] + grow], [lo[1] - grow, hi[1] + grow]);
+        let inside = bx[0] >= 0.0 && bx[1] <= w && by[0] >= 0.0 && by[1] <= h;
+        if !inside {
+            return None;
+        }
+        self.uniform_box(ch, bx, by)
+    }
+
+    /// The one value of every texel the bilinear samples with positions in the box `bx` x
+    /// `by` (texel coordinates of the level, inside the floor) read, at the level and at the
+    /// next one when blended, when the pyramid can tell.
+    #[inline(always)]
+    fn uniform_box(&self, ch: usize, bx: [f32; 2], by: [f32; 2]) -> Option<u8> {
+        let [xmax, ymax] = self.lim;
+        // Texel indices of the samples' top-left texels, as `bilinear` takes them.
+        let ix = |u: f32, lim: f32| (u - 0.5).clamp(0.0, lim) as usize;
+        let v = self.level.uniform_over(
+            ch,
+            ix(bx[0], xmax),
+            ix(bx[1], xmax),
+            ix(by[0], ymax),
+            ix(by[1], ymax),
+        )?;
+        if let Some((next, scale, lim, _)) = self.next {
+            let other = next.uniform_over(
+                ch,
+                ix(bx[0] * scale[0], lim[0]),
+                ix(bx[1] * scale[0], lim[0]),
+                ix(by[0] * scale[1], lim[1]),
+                ix(by[1] * scale[1], lim[1]),
+            );
+            if other != Some(v) {
+                return None;
+            }
+        }
+        Some(v)
+    }
+
+    /// [`Self::accumulate`] batch by batch.
+    #[inline(always)]
+    fn accumulate_batches(&self, ch: usize, rays: &[[f32; 2]], hs: &[[f32; 9]], acc: &mut [f32]) {
+        acc.fill(0.0);
+        let f = self;
+        let n = rays.len().min(acc.len());
+        let (rays, acc) = (&rays[..n], &mut acc[..n]);
+        let data = f.level.data(ch);
+        let bg = f.background[ch];
+        let [w, h] = f.size;
+        let [xmax, ymax] = f.lim;
+        let nsub = hs.len() as f32;
+        for (accs, rs) in acc.chunks_mut(BATCH).zip(rays.chunks(BATCH)) {
+            let k = rs.len();
+            // Lanes past the end repeat the last ray (their sums are not kept).
+            let lane: [[f32; 2]; BATCH] = std::array::from_fn(|j| rs[j.min(k - 1)]);
+            // Pass 1: the box of the batch's positions over every sub-exposure (kept for
+            // pass 2 when there are at most MAX_SUBEXPOSURES).
+            let mut lo = [[f32::INFINITY; BATCH]; 2];
+            let mut hi = [[f32::NEG_INFINITY; BATCH]; 2];
+            let mut all_in = [true; BATCH];
+            let mut all_out = [true; BATCH];
+            let mut pu = [[0f32; BATCH]; MAX_SUBEXPOSURES];
+            let mut pv = [[0f32; BATCH]; MAX_SUBEXPOSURES];
+            let mut pin = [[false; BATCH]; MAX_SUBEXPOSURES];
+            let kept = hs.len() <= MAX_SUBEXPOSURES;
+            for (s, m) in hs.iter().enumerate() {
+                let (mut us, mut vs, mut ins) = ([0f32; BATCH], [0f32; BATCH], [false; BATCH]);
+                for j in 0..BATCH {
+                    let [rx, ry] = lane[j];
+                    let qz = m[6] * rx + m[7] * ry + m[8];
+                    let u = (m[0] * rx + m[1] * ry + m[2]) / qz;
+                    let v = (m[3] * rx + m[4] * ry + m[5]) / qz;
+                    let inside = qz < 0.0 && u >= 0.0 && u <= w && v >= 0.0 && v <= h;
+                    all_in[j] &= inside;
+                    all_out[j] &= !inside;
+                    lo[0][j] = lo[0][j].min(u);
+                    hi[0][j] = hi[0][j].max(u);
+                    lo[1][j] = lo[1][j].min(v);
+                    hi[1][j] = hi[1][j].max(v);
+                    (us[j], vs[j], ins[j]) = (u, v, inside);
+                }
+                if kept {
+                    (pu[s], pv[s], pin[s]) = (us, vs, ins);
+                }
+            }
+            if all_out.iter().all(|&o| o) {
+                accs.iter_mut().for_each(|a| *a = nsub * bg);
+                continue;
+            }
+            if all_in.iter().all(|&i| i) {
+                let fold = |a: &[f32; BATCH], min: bool| {
+                    a.iter()
+                        .copied()
+                        .fold(a[0], |x, y| if min { x.min(y) } else { x.max(y) })
+                };
+                let bx = [fold(&lo[0], true), fold(&hi[0], false)];
+                let by = [fold(&lo[1], true), fold(&hi[1], false)];
+                if let Some(v) = f.uniform_box(ch, bx, by) {
+                    accs.iter_mut().for_each(|a| *a = nsub * f32::from(v));
+                    continue;
+                }
+            }
+            // Pass 2: every sample.
+            for (s, m) in hs.iter().enumerate() {
+                for j in 0..k {
+                    let (u, v, inside) = if kept {
+                        (pu[s][j], pv[s][j], pin[s][j])
+                    } else {
+                        let [rx, ry] = lane[j];
+                        let qz = m[6] * rx + m[7] * ry + m[8];
+                        let u = (m[0] * rx + m[1] * ry + m[2]) / qz;
+                        let v = (m[3] * rx + m[4] * ry + m[5]) / qz;
+                        (u, v, qz < 0.0 && u >= 0.0 && u <= w && v >= 0.0 && v <= h)
+                    };
+                    let mut s = bg;
+                    if inside {
+                        s = bilinear(f.level, data, ch, u, v, xmax, ymax);
+                        if let Some((next, scale, lim, blend)) = f.next {
+                            let c = bilinear(
+                                next,
+                                next.data(ch),
+                                ch,
+                                u * scale[0],
+                                v * scale[1],
+                                lim[0],
+                                lim[1],
+                            );
+                            s += (c - s) * blend;
+                        }
+                    }
+                    accs[j] += s;
+                }
+            }
+        }
+    }
+}
+
 impl<'a> Exposer<'a> {
     /// Prepares the exposure; the homographies are made only for the sensor rows `rows`
     /// takes (the others are never sampled).
@@ -516,29 +760,8 @@ impl<'a> Exposer<'a> {
                 (picture.as_raw(), w as usize, h as usize, None)
             }
             Source::Floor(f) => {
-                let level = f
-                    .map
-                    .level(f.level)
-                    .expect("the floor source's levels are made");
-                let [w, h] = level.size();
-                let next = (f.blend > 0.0).then(|| f.map.level(f.level + 1)).flatten();
-                let next = next.map(|n| {
-                    let [nw, nh] = n.size();
-                    (
-                        n,
-                        [nw as f32 / w as f32, nh as f32 / h as f32],
-                        [(nw - 1) as f32, (nh - 1) as f32],
-                        f.blend,
-                    )
-                });
-                let bg = f.map.background();
-                let taps = FloorTaps {
-                    level,
-                    size: [w as f32, h as f32],
-                    lim: [(w - 1) as f32, (h - 1) as f32],
-                    next,
-                    background: bg.map(f32::from),
-                };
+                let taps = FloorTaps::new(f);
+                let [w, h] = taps.level.size();
                 (&[][..], w, h, Some(taps))
             }
         };
@@ -664,118 +887,12 @@ impl<'a> Exposer<'a> {
         }
     }
 
-    /// [`Self::accumulate`] from the floor: for each ray of `rays`, the sum over the
-    /// sub-exposures `hs` (floor homographies) of its bilinear samples of colour channel `ch`
-    /// of the floor's level (blended with the next level when the footprint lies between
-    /// two), or the background where the ray misses the floor.
-    ///
-    /// Rays go in batches of [`BATCH`]; a first pass takes the box that the batch's samples
-    /// cover over every sub-exposure, and when the floor's uniformity pyramid says every
-    /// texel those samples read holds one value v, each sum is `n v` with no texel loads
-    /// (exactly what the loads would give: the blend of equal values is that value, and sums
-    /// of at most 16 integers of 8 bits are exact in f32). Other batches take every sample.
+    /// [`Self::accumulate`] from the floor ([`FloorTaps::accumulate`]).
     #[inline(always)]
     fn accumulate_floor(&self, ch: usize, rays: &[[f32; 2]], hs: &[[f32; 9]], acc: &mut [f32]) {
-        acc.fill(0.0);
-        let Some(f) = self.floor.as_ref() else {
-            return;
-        };
-        let n = rays.len().min(acc.len());
-        let (rays, acc) = (&rays[..n], &mut acc[..n]);
-        let data = f.level.data(ch);
-        let bg = f.background[ch];
-        let [w, h] = f.size;
-        let [xmax, ymax] = f.lim;
-        let nsub = hs.len() as f32;
-        for (accs, rs) in acc.chunks_mut(BATCH).zip(rays.chunks(BATCH)) {
-            let k = rs.len();
-            // Lanes past the end repeat the last ray (their sums are not kept).
-            let lane: [[f32; 2]; BATCH] = std::array::from_fn(|j| rs[j.min(k - 1)]);
-            // Pass 1: the box of the batch's positions over every sub-exposure.
-            let mut lo = [[f32::INFINITY; BATCH]; 2];
-            let mut hi = [[f32::NEG_INFINITY; BATCH]; 2];
-            let mut all_in = [true; BATCH];
-            let mut all_out = [true; BATCH];
-            for m in hs {
-                for j in 0..BATCH {
-                    let [rx, ry] = lane[j];
-                    let qz = m[6] * rx + m[7] * ry + m[8];
-                    let u = (m[0] * rx + m[1] * ry + m[2]) / qz;
-                    let v = (m[3] * rx + m[4] * ry + m[5]) / qz;
-                    let inside = qz < 0.0 && u >= 0.0 && u <= w && v >= 0.0 && v <= h;
-                    all_in[j] &= inside;
-                    all_out[j] &= !inside;
-                    lo[0][j] = lo[0][j].min(u);
-                    hi[0][j] = hi[0][j].max(u);
-                    lo[1][j] = lo[1][j].min(v);
-                    hi[1][j] = hi[1][j].max(v);
-                }
-            }
-            if all_out.iter().all(|&o| o) {
-                accs.iter_mut().for_each(|a| *a = nsub * bg);
-                continue;
-            }
-            if all_in.iter().all(|&i| i) {
-                let fold = |a: &[f32; BATCH], min: bool| {
-                    a.iter()
-                        .copied()
-                        .fold(a[0], |x, y| if min { x.min(y) } else { x.max(y) })
-                };
-                let bx = [fold(&lo[0], true), fold(&hi[0], false)];
-                let by = [fold(&lo[1], true), fold(&hi[1], false)];
-                // Texel indices of the samples' top-left texels, as `bilinear` takes them.
-                let ix = |u: f32, lim: f32| (u - 0.5).clamp(0.0, lim) as usize;
-                let mut uniform = f.level.uniform_over(
-                    ch,
-                    ix(bx[0], xmax),
-                    ix(bx[1], xmax),
-                    ix(by[0], ymax),
-                    ix(by[1], ymax),
-                );
-                if let (Some(v), Some((next, scale, lim, _))) = (uniform, f.next) {
-                    let other = next.uniform_over(
-                        ch,
-                        ix(bx[0] * scale[0], lim[0]),
-                        ix(bx[1] * scale[0], lim[0]),
-                        ix(by[0] * scale[1], lim[1]),
-                        ix(by[1] * scale[1], lim[1]),
-                    );
-                    if other != Some(v) {
-                        uniform = None;
-                    }
-                }
-                if let Some(v) = uniform {
-                    accs.iter_mut().for_each(|a| *a = nsub * f32::from(v));
-                    continue;
-                }
-            }
-            // Pass 2: every sample.
-            for m in hs {
-                for j in 0..k {
-                    let [rx, ry] = lane[j];
-                    let qz = m[6] * rx + m[7] * ry + m[8];
-                    let u = (m[0] * rx + m[1] * ry + m[2]) / qz;
-                    let v = (m[3] * rx + m[4] * ry + m[5]) / qz;
-                    let inside = qz < 0.0 && u >= 0.0 && u <= w && v >= 0.0 && v <= h;
-                    let mut s = bg;
-                    if inside {
-                        s = bilinear(f.level, data, ch, u, v, xmax, ymax);
-                        if let Some((next, scale, lim, blend)) = f.next {
-                            let c = bilinear(
-                                next,
-                                next.data(ch),
-                                ch,
-                                u * scale[0],
-                                v * scale[1],
-                                lim[0],
-                                lim[1],
-                            );
-                            s += (c - s) * blend;
-                        }
-                    }
-                    accs[j] += s;
-                }
-            }
+        match self.floor.as_ref() {
+            Some(f) => f.accumulate(ch, rays, hs, acc),
+            None => acc.fill(0.0),
         }
     }
 
@@ -865,7 +982,8 @@ impl<'a> Exposer<'a> {
 fn bilinear(level: &MapLevel, data: &[u8], ch: usize, u: f32, v: f32, xmax: f32, ymax: f32) -> f32 {
     let x = (u - 0.5).clamp(0.0, xmax);
     let y = (v - 0.5).clamp(0.0, ymax);
-    let (x0, y0) = (x as usize, y as usize);
+    // 0 <= x <= xmax < 2^24 (or NaN, which both casts take to 0): as `as usize`.
+    let (x0, y0) = (x as i32 as usize, y as i32 as usize);
     match level.quad(ch, x0, y0) {
         Quad::Uniform(c) => f32::from(c),
         Quad::Mixed(i) => {
@@ -880,6 +998,9 @@ fn bilinear(level: &MapLevel, data: &[u8], ch: usize, u: f32, v: f32, xmax: f32,
         }
     }
 }
+
+/// Rays per block of [`FloorTaps::accumulate`], whose box is bounded from its end rays.
+const BLOCK: usize = 32;
 
 /// Rays per batch of [`Exposer::accumulate`]: eight f32 lanes.
 const BATCH: usize = 8;
