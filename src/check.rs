@@ -2,12 +2,13 @@
 //! what the scenario asks for, so that a scenario `check` accepts does not fail when it runs.
 //!
 //! [`Scenario::validate`] checks each key's range on its own; this module asks the stages:
-//! the plant ([`plant::validate`]), the renderer (floor texture and camera views, for camera
+//! the plant ([`plant::validate`]), the controller's program
+//! ([`crate::control::program::check_command`]), the renderer (floor texture and camera views, for camera
 //! sensing and for videos) and the video encoder (frame size, for the format the run writes).
 //! Every refusal is a [`ConfigError::Invalid`]: one line naming the file, the key and what
 //! is allowed.
 //!
-//! The dependencies point one way: `check` uses `config`, `plant`, `scene`, `render`, `run`
+//! The dependencies point one way: `check` uses `config`, `control`, `plant`, `scene`, `render`, `run`
 //! and `output`; none of them uses `check`.
 
 use crate::config::{num, ConfigError, InvalidKey, Scenario, SensorModel, Validator};
@@ -23,6 +24,8 @@ use crate::scene::FLOOR_TEXEL_M;
 /// selects, and for camera sensing the rendered floor and views.
 pub fn scenario(sc: &Scenario, file: &str) -> Result<(), ConfigError> {
     plant::validate(sc).map_err(|e| e.in_file(file))?;
+    // The program of an `external` or `pixy2` controller exists and may be executed.
+    crate::control::program::check_command(sc).map_err(|e| e.in_file(file))?;
     if sc.sensors.model == SensorModel::Camera {
         scene(sc).map_err(|e| e.in_file(file))?;
     }

@@ -13,6 +13,7 @@ pub mod controller;
 pub mod external;
 pub mod pid;
 pub mod pixy2;
+pub mod program;
 
 pub use controller::{
     create as create_controller, Command, ControlInput, ControlOutput, Controller, ControllerEnv,

@@ -198,6 +198,7 @@ pub fn summarize_online(sim: &Simulation, acc: &MetricsAcc, wall_time: f64) -> S
         progress: m.progress,
         laps: m.laps,
         time_per_lap: m.time_per_lap,
+        controller_log_dropped_bytes: sim.controller_log_dropped(),
     }
 }
 
@@ -407,6 +408,7 @@ pub fn run(
     };
     let env = crate::control::ControllerEnv {
         stderr_log: folder.as_ref().map(|f| f.staged("controller.log")),
+        stop: opts.stop.clone(),
     };
     let mut mcap_frames = None;
     let mut sim = if folder.is_some() && sc.output.mcap {

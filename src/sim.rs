@@ -132,6 +132,8 @@ pub struct Simulation {
     failure: Option<ControllerFailure>,
     /// Names of the controller's extra log columns, fixed by its first tick.
     ext_names: Option<Vec<String>>,
+    /// Column of each name of `ext_names`.
+    ext_index: std::collections::HashMap<String, usize>,
     ext_dropped: bool,
     lost_since: Option<f64>,
     /// Path length of the robot centre over the control ticks so far, m.
@@ -203,6 +205,7 @@ impl Simulation {
             },
             failure: None,
             ext_names: None,
+            ext_index: std::collections::HashMap::new(),
             ext_dropped: false,
             lost_since: None,
             path_length: 0.0,
@@ -279,6 +282,12 @@ impl Simulation {
     /// before it and for controllers without any.
     pub fn ext_columns(&self) -> &[String] {
         self.ext_names.as_deref().unwrap_or(&[])
+    }
+
+    /// Bytes of the controller program's output that `controller.log` did not take
+    /// (`controller.log_limit`), once the controller has finished.
+    pub fn controller_log_dropped(&self) -> u64 {
+        self.controller.log_dropped()
     }
 
     /// Tells the controller the run has ended (an external program gets `end`).
@@ -563,19 +572,26 @@ impl Simulation {
     /// The values of the extra log columns, in the order fixed by the first tick's names;
     /// a name not in that set is dropped (with one warning), a missing one is NaN (empty).
     fn ext_values(&mut self, log: &[(String, f64)]) -> Vec<f64> {
-        let names = self
-            .ext_names
-            .get_or_insert_with(|| log.iter().map(|(k, _)| k.clone()).collect());
-        let vals = names
-            .iter()
-            .map(|n| {
-                log.iter()
-                    .find(|(k, _)| k == n)
-                    .map_or(f64::NAN, |(_, x)| *x)
-            })
-            .collect();
-        if !self.ext_dropped && log.iter().any(|(k, _)| !names.contains(k)) {
+        if self.ext_names.is_none() {
+            let names: Vec<String> = log.iter().map(|(k, _)| k.clone()).collect();
+            for (i, n) in names.iter().enumerate() {
+                self.ext_index.entry(n.clone()).or_insert(i);
+            }
+            self.ext_names = Some(names);
+        }
+        let n = self.ext_columns().len();
+        // One look-up per name (a map: a reply's names cost linear time, not quadratic).
+        let mut vals = vec![f64::NAN; n];
+        let mut dropped = false;
+        for (k, x) in log {
+            match self.ext_index.get(k) {
+                Some(&i) => vals[i] = *x,
+                None => dropped = true,
+            }
+        }
+        if dropped && !self.ext_dropped {
             self.ext_dropped = true;
+            let names = self.ext_columns().to_vec();
             self.warnings.push(format!(
                 "the controller logged a name its first tick did not have (first tick: {:?}); \
                  extra log columns are fixed by the first tick, later names are dropped",

@@ -77,6 +77,11 @@ pub struct Controller {
     /// External: how long to wait for each reply, ms; pixy2: how long one control tick may
     /// take (wall clock) before the program has synchronised, ms.
     pub timeout_ms: f64,
+    /// External and pixy2: the most bytes of the program's output written to
+    /// `controller.log`; the rest is discarded (the program is never blocked), counted, and
+    /// the count said at the end of the log and in `summary.json`
+    /// (`controller_log_dropped_bytes`). Bytes, 0 to [`MAX_LOG_LIMIT`]; default 16 MiB.
+    pub log_limit: u64,
     /// Pixy2: the transport of the camera endpoints, `socket` (default) or `pty`.
     pub pixy2_link: Pixy2Link,
     /// Pixy2: which sensor (1 ahead, 2 centre, 3 behind) each endpoint serves, endpoint 1
@@ -116,12 +121,22 @@ impl Default for Controller {
             sensor: 2,
             command: Vec::new(),
             timeout_ms: 1000.0,
+            log_limit: DEFAULT_LOG_LIMIT,
             pixy2_link: Pixy2Link::Socket,
             pixy2_cameras: vec![2, 1, 3],
             workdir: WorkDir(None),
         }
     }
 }
+
+/// Default `controller.log_limit`: 16 MiB.
+pub const DEFAULT_LOG_LIMIT: u64 = 16 << 20;
+
+/// Largest `controller.log_limit`: 1 TiB.
+pub const MAX_LOG_LIMIT: u64 = 1 << 40;
+
+/// Least `controller.timeout_ms`, ms: a wait is measured in whole milliseconds or more.
+pub const MIN_TIMEOUT_MS: f64 = 1.0;
 
 /// The PID baseline's default gains (kp, ki, kd), tuned once on the paper's robot and then
 /// frozen (the procedure and its sweep are in the README, "Bring your own controller").

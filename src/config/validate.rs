@@ -220,6 +220,27 @@ fn controller(v: &mut Validator, c: &Controller) {
     }
     v.positive("controller.timeout_ms", c.timeout_ms);
     v.max("controller.timeout_ms", c.timeout_ms, 3.6e6);
+    let min_ms = super::controller::MIN_TIMEOUT_MS;
+    if c.timeout_ms.is_finite() && c.timeout_ms > 0.0 && c.timeout_ms < min_ms {
+        v.fail(
+            "controller.timeout_ms",
+            &format!(
+                "must be at least {} ms, the resolution of the waits (got {} ms)",
+                num(min_ms),
+                num(c.timeout_ms)
+            ),
+        );
+    }
+    let max_log = super::controller::MAX_LOG_LIMIT;
+    if c.log_limit > max_log {
+        v.fail(
+            "controller.log_limit",
+            &format!(
+                "must be at most {max_log} bytes (1 TiB; 0 keeps no output; got {})",
+                c.log_limit
+            ),
+        );
+    }
     if c.kind == super::ControllerKind::External {
         match c.command.first() {
             None => v.fail(

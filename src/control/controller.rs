@@ -177,12 +177,18 @@ pub enum ControllerError {
     },
 }
 
-/// Where a run puts what a controller writes.
+/// Where a run puts what a controller writes, and how it tells the controller to stop.
 #[derive(Debug, Clone, Default)]
 pub struct ControllerEnv {
-    /// File for an external program's stderr (`controller.log` in the run folder); `None`
-    /// keeps only its last lines, for the failure report.
+    /// File for the program's output (`controller.log` in the run folder: an external
+    /// program's stderr, a `pixy2` program's stdout and stderr), up to
+    /// `controller.log_limit` bytes; `None` keeps only its last lines, for the failure
+    /// report.
     pub stderr_log: Option<PathBuf>,
+    /// The run's stop flag (set by a signal handler): every wait on a program wakes at
+    /// least every 50 ms to look at it, and once it is set a tick returns at once, holding
+    /// the last command, so that the run can end `interrupted`.
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 /// A controller: called once per control tick, in order.
@@ -196,6 +202,11 @@ pub trait Controller: Send {
     fn pixy_results(&mut self, _results: &[Vec<(PixyCall, i8)>; 3]) {}
     /// The run has ended with `outcome` (e.g. `ok`).
     fn finish(&mut self, _outcome: &str) {}
+    /// Bytes of the program's output that `controller.log` did not take
+    /// (`controller.log_limit`); 0 for controllers without a program.
+    fn log_dropped(&self) -> u64 {
+        0
+    }
 }
 
 /// The paper's SMC (eqs (14)-(19)) on the estimate: `kind = "smc"`.

@@ -19,17 +19,19 @@
 //!
 //! The run waits for every reply (up to `timeout_ms`; the first reply, which includes the
 //! program's start, may take at least [`STARTUP_GRACE`]), so results do not depend on how
-//! fast the program is or how busy the machine is. A program that exits, crashes, writes a malformed line, a non-finite
-//! speed, or misses the timeout ends the run with `controller_failed` and a
-//! [`ControllerFailure`]. Its stderr goes to `controller.log` in the run folder; the last
-//! lines are kept for the failure report.
+//! fast the program is or how busy the machine is. A program that exits, crashes, closes its
+//! stdout, writes a malformed line (not one JSON object, over [`MAX_LINE_BYTES`], more than
+//! [`MAX_LOG_NAMES`] `log` names), a non-finite speed, misses the timeout or does not read
+//! its input for as long ends the run with `controller_failed` and a [`ControllerFailure`].
+//! Its stderr goes to `controller.log` in the run folder, up to `controller.log_limit`; the
+//! last lines are kept for the failure report. How the program is started and ended, and
+//! how a stop request reaches the waits: [`super::program`].
 
-use std::collections::VecDeque;
-use std::io::{BufRead, BufReader, Read, Write};
-use std::process::{Child, ChildStdin, Command as Process, Stdio};
+use std::io::{BufRead, BufReader, Read};
+use std::process::{ChildStdin, Command as Process};
+use std::sync::atomic::Ordering;
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
-use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
@@ -37,6 +39,7 @@ use super::controller::{
     Command, ControlInput, ControlOutput, Controller, ControllerEnv, ControllerError,
     ControllerFailure, PixyCall, PixyCalls,
 };
+use super::program::{clip, set_nonblocking, write_all_polled, Program, Streams, WriteStop, POLL};
 use crate::config::Scenario;
 use crate::vision::{Barcode, Features, Intersection, Vector};
 
@@ -46,8 +49,8 @@ pub const PROTOCOL_VERSION: u32 = 1;
 /// Longest reply line read, bytes; a longer one is a malformed reply.
 pub const MAX_LINE_BYTES: usize = 1 << 20;
 
-/// Stderr lines kept for the failure report.
-const STDERR_TAIL: usize = 20;
+/// Most names one reply's `log` may hold (each is a column of `log.csv`).
+pub const MAX_LOG_NAMES: usize = 256;
 
 /// How long the program may take to exit after `end` before it is killed.
 const EXIT_GRACE: Duration = Duration::from_millis(2000);
@@ -65,16 +68,20 @@ pub const STARTUP_GRACE: Duration = Duration::from_secs(10);
 
 /// A running external controller.
 pub struct ExternalController {
-    child: Child,
+    program: Program,
     stdin: Option<ChildStdin>,
     lines: Receiver<Line>,
     timeout: Duration,
-    stderr_tail: Arc<Mutex<VecDeque<String>>>,
-    stderr_thread: Option<std::thread::JoinHandle<()>>,
+    /// `controller.timeout_ms` as written, for messages.
+    timeout_ms: f64,
     results: Option<[Vec<(PixyCall, i8)>; 3]>,
     failed: bool,
     /// Whether the program has answered once (the start-up allowance is spent).
     started: bool,
+    /// The run was stopped while the controller waited: it holds the last command.
+    interrupted: bool,
+    /// The wheel speeds of the last reply, (right, left), rad/s.
+    hold: [f64; 2],
 }
 
 #[derive(Serialize)]
@@ -142,16 +149,6 @@ struct Reply {
     log: Option<serde_json::Map<String, serde_json::Value>>,
 }
 
-/// Cuts a line to 200 characters for a report.
-fn clip(s: &str) -> String {
-    let t: String = s.chars().take(200).collect();
-    if t.len() < s.len() {
-        format!("{t}...")
-    } else {
-        t
-    }
-}
-
 impl ExternalController {
     /// Starts `controller.command` in the scenario's folder and sends `hello`.
     pub fn spawn(sc: &Scenario, env: &ControllerEnv) -> Result<Self, ControllerError> {
@@ -162,30 +159,26 @@ impl ExternalController {
             .0
             .clone()
             .unwrap_or_else(|| std::path::PathBuf::from("."));
-        let mut child = Process::new(&program)
-            .args(&c.command[1.min(c.command.len())..])
-            .current_dir(&dir)
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .map_err(|source| ControllerError::Spawn {
-                program: program.clone(),
-                dir: dir.display().to_string(),
-                source,
-            })?;
-        let mut log_file = match &env.stderr_log {
-            Some(p) => Some(
-                std::fs::File::create(p).map_err(|source| ControllerError::Log {
-                    file: p.display().to_string(),
-                    source,
-                })?,
-            ),
-            None => None,
-        };
-        let stdout = child.stdout.take().expect("piped stdout");
-        let stderr = child.stderr.take().expect("piped stderr");
-        let (tx, lines) = mpsc::channel();
+        let mut cmd = Process::new(&program);
+        cmd.args(&c.command[1.min(c.command.len())..]);
+        let (program, stdin, stdout) = Program::spawn(
+            cmd,
+            &program,
+            &dir,
+            Streams::Protocol,
+            env.stderr_log.as_deref(),
+            c.log_limit,
+            env.stop.clone(),
+        )?;
+        let stdout = stdout.expect("piped stdout");
+        if let Some(w) = &stdin {
+            // Writes wait in slices (see `send`): a program that does not read its input
+            // cannot block the run.
+            let _ = set_nonblocking(w);
+        }
+        // Bounded: a program that floods its stdout is held back by the pipe, not buffered
+        // here without end (the protocol has one line in flight).
+        let (tx, lines) = mpsc::sync_channel(4);
         std::thread::spawn(move || {
             let mut rd = BufReader::new(stdout);
             loop {
@@ -205,42 +198,17 @@ impl ExternalController {
                 }
             }
         });
-        let tail = Arc::new(Mutex::new(VecDeque::new()));
-        let tail2 = tail.clone();
-        let stderr_thread = std::thread::spawn(move || {
-            let mut rd = BufReader::new(stderr);
-            let mut buf = Vec::new();
-            while let Ok(n) = rd.read_until(b'\n', &mut buf) {
-                if n == 0 {
-                    break;
-                }
-                if let Some(f) = log_file.as_mut() {
-                    let _ = f.write_all(&buf);
-                }
-                if let Ok(mut t) = tail2.lock() {
-                    let line = String::from_utf8_lossy(&buf);
-                    t.push_back(clip(line.trim_end()));
-                    while t.len() > STDERR_TAIL {
-                        t.pop_front();
-                    }
-                }
-                buf.clear();
-            }
-            if let Some(f) = log_file.as_mut() {
-                let _ = f.flush();
-            }
-        });
-        let stdin = child.stdin.take();
         let mut me = Self {
-            child,
+            program,
             stdin,
             lines,
             timeout: Duration::from_secs_f64(c.timeout_ms / 1000.0),
-            stderr_tail: tail,
-            stderr_thread: Some(stderr_thread),
+            timeout_ms: c.timeout_ms,
             results: None,
             failed: false,
             started: false,
+            interrupted: false,
+            hold: [0.0, 0.0],
         };
         let hello = Hello {
             r#type: "hello",
@@ -259,84 +227,88 @@ impl ExternalController {
             seed: sc.seed,
         };
         // A program that exits at once is reported at the first tick (with its status).
-        let _ = me.send(&hello);
+        let deadline = Instant::now() + STARTUP_GRACE.max(me.timeout);
+        let _ = me.send(&hello, deadline);
         Ok(me)
     }
 
-    /// Writes one message line.
-    fn send<T: Serialize>(&mut self, msg: &T) -> std::io::Result<()> {
-        let mut line = serde_json::to_string(msg).map_err(std::io::Error::other)?;
+    /// Writes one message line, waiting for room in the pipe until `deadline` (or the
+    /// run's stop).
+    fn send<T: Serialize>(&mut self, msg: &T, deadline: Instant) -> Result<(), WriteStop> {
+        let mut line =
+            serde_json::to_string(msg).map_err(|e| WriteStop::Io(std::io::Error::other(e)))?;
         line.push('\n');
+        let stop = self.program.stop_flag();
         let Some(w) = self.stdin.as_mut() else {
-            return Err(std::io::Error::other("stdin closed"));
+            return Err(WriteStop::Io(std::io::Error::other("stdin closed")));
         };
-        w.write_all(line.as_bytes())?;
-        w.flush()
-    }
-
-    /// The last stderr lines, after giving the reader a moment to catch up with a program
-    /// that has ended.
-    fn stderr_tail(&mut self, ended: bool) -> Vec<String> {
-        if ended {
-            // The reader ends when the program's stderr closes; a grandchild that keeps it
-            // open must not hang the run, so the wait is bounded.
-            let deadline = std::time::Instant::now() + Duration::from_millis(500);
-            while let Some(h) = &self.stderr_thread {
-                if h.is_finished() {
-                    let _ = self.stderr_thread.take().map(|h| h.join());
-                } else if std::time::Instant::now() >= deadline {
-                    break;
-                } else {
-                    std::thread::sleep(Duration::from_millis(2));
-                }
+        write_all_polled(w, line.as_bytes(), || {
+            if stop.as_ref().is_some_and(|s| s.load(Ordering::Relaxed)) {
+                Err(WriteStop::Stopped)
+            } else if Instant::now() >= deadline {
+                Err(WriteStop::Timeout)
+            } else {
+                Ok(())
             }
-        }
-        self.stderr_tail
-            .lock()
-            .map(|t| t.iter().cloned().collect())
-            .unwrap_or_default()
+        })
     }
 
-    /// Waits for the program to end (up to the grace time) and describes its status.
-    fn exit_status(&mut self) -> Option<String> {
-        let deadline = std::time::Instant::now() + EXIT_GRACE;
-        loop {
-            match self.child.try_wait() {
-                Ok(Some(s)) => return Some(s.to_string()),
-                Ok(None) if std::time::Instant::now() < deadline => {
-                    std::thread::sleep(Duration::from_millis(5))
-                }
-                _ => return None,
-            }
-        }
-    }
-
-    /// Builds the failure report and stops the program.
+    /// Builds the failure report and ends the program and everything it started.
     fn fail(&mut self, reason: String, line: Option<String>, ended: bool) -> ControllerFailure {
         self.failed = true;
-        let exit_status = if ended {
-            let s = self.exit_status();
-            if s.is_none() {
-                let _ = self.child.kill();
-                let _ = self.child.wait();
-            }
-            s
-        } else {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-            None
-        };
         self.stdin = None;
+        // A program that is ending (its output or input closed) may take a moment to exit;
+        // it is not waited for otherwise.
+        let exit_status = if ended {
+            self.program.wait_exit(EXIT_GRACE)
+        } else {
+            self.program.try_status()
+        };
+        self.program.end();
         ControllerFailure {
             reason,
-            exit_status,
+            exit_status: exit_status.map(|s| s.to_string()),
             line: line.map(|l| clip(l.trim_end())),
-            stderr_tail: self.stderr_tail(true),
+            stderr_tail: self.program.tail(Duration::from_millis(500)),
         }
+    }
+
+    /// The program has exited (or closed its output) while the run waited at `t`: the
+    /// failure, with what was seen.
+    fn ended(&mut self, t: f64, replied: bool) -> ControllerFailure {
+        let mut f = self.fail(String::new(), None, true);
+        f.reason = match (&f.exit_status, replied) {
+            (Some(_), false) => format!("the controller exited at t = {t} s without replying"),
+            (Some(_), true) => format!("the controller exited at t = {t} s"),
+            (None, _) => format!(
+                "the controller closed its output (stdout) at t = {t} s without replying; it \
+                 was still running {} s later and was stopped",
+                EXIT_GRACE.as_secs_f64()
+            ),
+        };
+        f
+    }
+
+    /// What a stopped run's tick returns: the last command held.
+    fn hold(&mut self) -> ControlOutput {
+        self.interrupted = true;
+        ControlOutput::of(Command::Wheels {
+            right: self.hold[0],
+            left: self.hold[1],
+        })
     }
 
     fn parse(&self, text: &str) -> Result<ControlOutput, String> {
-        let reply: Reply = serde_json::from_str(text.trim())
+        // A reply is an object: `[1, 2]` would otherwise fill the two speeds by position.
+        let value: serde_json::Value = serde_json::from_str(text.trim())
+            .map_err(|e| format!("the reply is not a valid reply object ({e})"))?;
+        if !value.is_object() {
+            return Err(
+                "the reply is not a JSON object ({\"w_left\": rad/s, \"w_right\": rad/s, ...})"
+                    .to_string(),
+            );
+        }
+        let reply: Reply = serde_json::from_value(value)
             .map_err(|e| format!("the reply is not a valid reply object ({e})"))?;
         for (k, x) in [("w_left", reply.w_left), ("w_right", reply.w_right)] {
             if !x.is_finite() {
@@ -357,6 +329,12 @@ impl ExternalController {
         }
         let mut log = Vec::new();
         if let Some(m) = &reply.log {
+            if m.len() > MAX_LOG_NAMES {
+                return Err(format!(
+                    "`log` has {} names; at most {MAX_LOG_NAMES} (each is a column of log.csv)",
+                    m.len()
+                ));
+            }
             for (k, v) in m {
                 let ok_name = !k.is_empty()
                     && k.len() <= 64
@@ -407,6 +385,15 @@ impl Controller for ExternalController {
         if self.failed {
             return Err(ControllerFailure::new("the controller has already failed"));
         }
+        if self.interrupted || self.program.stopped() {
+            return Ok(self.hold());
+        }
+        let t = input.t;
+        // The program is the process the command started: once it has exited, the
+        // controller has ended, whatever its children still write.
+        if self.program.try_status().is_some() {
+            return Err(self.ended(t, true));
+        }
         let results = self
             .results
             .take()
@@ -425,7 +412,7 @@ impl Controller for ExternalController {
             .unwrap_or_else(|| vec![Vec::new(), Vec::new(), Vec::new()]);
         let msg = Tick {
             r#type: "tick",
-            t: input.t,
+            t,
             cameras: input.cameras.map(|c| c.iter().map(camera_msg).collect()),
             encoders: Pair {
                 left: input.encoders[1],
@@ -442,30 +429,83 @@ impl Controller for ExternalController {
             results,
             gyro: input.gyro,
         };
-        if let Err(e) = self.send(&msg) {
-            let mut f = self.fail(
-                format!("the controller stopped reading its input ({e})"),
-                None,
-                true,
-            );
-            if f.exit_status.is_some() {
-                f.reason = format!("the controller exited at t = {} s", input.t);
-            }
-            return Err(f);
-        }
         let allowed = if self.started {
             self.timeout
         } else {
             self.timeout.max(STARTUP_GRACE)
         };
         self.started = true;
-        match self.lines.recv_timeout(allowed) {
+        let deadline = Instant::now() + allowed;
+        let no_reply = |me: &Self, what: &str| {
+            format!(
+                "{what} within {} ms at t = {t} s (timeout_ms = {} ms; the first reply may \
+                 take at least {} s, the program's start)",
+                allowed.as_secs_f64() * 1000.0,
+                me.timeout_ms,
+                STARTUP_GRACE.as_secs()
+            )
+        };
+        match self.send(&msg, deadline) {
+            Ok(()) => {}
+            Err(WriteStop::Stopped) => return Ok(self.hold()),
+            Err(WriteStop::Timeout) => {
+                let why = no_reply(self, "the controller did not read its input");
+                return Err(self.fail(why, None, false));
+            }
+            Err(WriteStop::Io(e)) => {
+                let mut f = self.fail(
+                    format!("the controller stopped reading its input ({e})"),
+                    None,
+                    true,
+                );
+                if f.exit_status.is_some() {
+                    f.reason = format!("the controller exited at t = {t} s");
+                }
+                return Err(f);
+            }
+        }
+        let got = loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.lines.recv_timeout(left.min(POLL)) {
+                Err(RecvTimeoutError::Timeout) => {
+                    if self.program.stopped() {
+                        return Ok(self.hold());
+                    }
+                    if self.program.try_status().is_some() {
+                        // Its last words may still be on their way through the pipe; a
+                        // pipe a child keeps open gives nothing more.
+                        match self.lines.recv_timeout(Duration::from_millis(200)) {
+                            Ok(l) => break Ok(l),
+                            Err(RecvTimeoutError::Disconnected) => return Err(self.ended(t, false)),
+                            Err(RecvTimeoutError::Timeout) => {
+                                let mut f = self.ended(t, false);
+                                f.reason.push_str(
+                                    " (its stdout is still open in a process it started)",
+                                );
+                                return Err(f);
+                            }
+                        }
+                    }
+                    if left.is_zero() {
+                        break Err(());
+                    }
+                }
+                Err(RecvTimeoutError::Disconnected) => return Err(self.ended(t, false)),
+                Ok(l) => break Ok(l),
+            }
+        };
+        match got {
             Ok(Line::Text(text)) => match self.parse(&text) {
-                Ok(out) => Ok(out),
+                Ok(out) => {
+                    if let Command::Wheels { right, left } = out.command {
+                        self.hold = [right, left];
+                    }
+                    Ok(out)
+                }
                 Err(why) => Err(self.fail(format!("malformed reply: {why}"), Some(text), false)),
             },
             Ok(Line::TooLong) => Err(self.fail(
-                format!("malformed reply: a line over {MAX_LINE_BYTES} bytes"),
+                format!("malformed reply: a line over {MAX_LINE_BYTES} bytes (the limit of a reply line)"),
                 None,
                 false,
             )),
@@ -474,26 +514,10 @@ impl Controller for ExternalController {
                 None,
                 false,
             )),
-            Err(RecvTimeoutError::Timeout) => Err(self.fail(
-                format!(
-                    "no reply within {} ms at t = {} s (timeout_ms = {} ms; the first reply may \
-                     take at least {} s, the program's start)",
-                    allowed.as_millis(),
-                    input.t,
-                    self.timeout.as_millis(),
-                    STARTUP_GRACE.as_secs()
-                ),
-                None,
-                false,
-            )),
-            Err(RecvTimeoutError::Disconnected) => Err(self.fail(
-                format!(
-                    "the controller exited at t = {} s without replying",
-                    input.t
-                ),
-                None,
-                true,
-            )),
+            Err(()) => {
+                let why = no_reply(self, "no reply");
+                Err(self.fail(why, None, false))
+            }
         }
     }
 
@@ -505,33 +529,46 @@ impl Controller for ExternalController {
         if self.failed {
             return;
         }
+        self.failed = true;
         #[derive(Serialize)]
         struct End<'a> {
             r#type: &'static str,
             outcome: &'a str,
         }
-        let _ = self.send(&End {
-            r#type: "end",
-            outcome,
-        });
-        self.stdin = None;
-        if self.exit_status().is_none() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
+        if !(self.interrupted || self.program.stopped()) {
+            let deadline = Instant::now() + POLL;
+            let _ = self.send(
+                &End {
+                    r#type: "end",
+                    outcome,
+                },
+                deadline,
+            );
+            self.stdin = None;
+            // The program may finish its work; then it and what it started are ended.
+            let _ = self.program.wait_exit(EXIT_GRACE);
+        } else {
+            let deadline = Instant::now() + POLL;
+            let _ = self.send(
+                &End {
+                    r#type: "end",
+                    outcome: "interrupted",
+                },
+                deadline,
+            );
+            self.stdin = None;
         }
-        let _ = self.stderr_tail(true);
-        self.failed = true;
+        self.program.end();
+    }
+
+    fn log_dropped(&self) -> u64 {
+        self.program.log_dropped()
     }
 }
 
 impl Drop for ExternalController {
     fn drop(&mut self) {
-        if !self.failed {
-            self.stdin = None;
-            if matches!(self.child.try_wait(), Ok(None)) {
-                let _ = self.child.kill();
-            }
-            let _ = self.child.wait();
-        }
+        self.stdin = None;
+        self.program.end();
     }
 }

@@ -27,20 +27,21 @@
 //! how fast the program or the machine is, and the same program gives byte-identical logs.
 //! A program that has not synchronised within `controller.timeout_ms` of wall time (the
 //! first tick, which includes the program's start, allows at least [`STARTUP_GRACE`]), or
-//! after [`MAX_REQUESTS_PER_TICK`] requests in one tick, that exits, or that writes a
-//! malformed motor line ends the run with `controller_failed`. Its stdout and stderr go to
-//! `controller.log`.
+//! after [`MAX_REQUESTS_PER_TICK`] requests in one tick, that exits, that writes a
+//! malformed motor line (or one over [`transport::MAX_MOTOR_LINE`] bytes), or that opens more
+//! than [`transport::MAX_CONNECTIONS`] connections at once to one endpoint ends the run with
+//! `controller_failed`. The program is the process the command started: once it has exited
+//! the run does not go on with a child that still talks to the endpoints (the run fails, and
+//! the child is ended with the rest of the program's processes, see [`super::program`]). Its
+//! stdout and stderr go to `controller.log`, up to `controller.log_limit`.
 
 pub mod camera;
 pub mod protocol;
-mod transport;
+pub mod transport;
 
-use std::collections::VecDeque;
-use std::io::{BufRead, BufReader, Write};
 use std::path::PathBuf;
-use std::process::{Child, Command as Process, Stdio};
+use std::process::Command as Process;
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use self::camera::CameraServer;
@@ -49,6 +50,7 @@ use super::controller::{
     Command, ControlInput, ControlOutput, Controller, ControllerEnv, ControllerError,
     ControllerFailure, PixyCall,
 };
+use super::program::{Program, Streams, POLL};
 use crate::config::{Pixy2Link, Scenario, SensorModel};
 
 /// Requests one tick may serve before the program counts as never synchronising.
@@ -57,9 +59,6 @@ pub const MAX_REQUESTS_PER_TICK: u32 = 10_000;
 /// Wall time the first tick allows at least, for the program to start (an interpreter on a
 /// busy machine can take over a second).
 pub const STARTUP_GRACE: Duration = Duration::from_secs(10);
-
-/// Output lines kept for the failure report.
-const TAIL: usize = 20;
 
 /// How long the program may take to exit at the end before it is killed.
 const EXIT_GRACE: Duration = Duration::from_millis(2000);
@@ -77,6 +76,10 @@ pub(crate) enum Event {
         line: String,
         reply: Sender<Vec<u8>>,
     },
+    /// A motor line longer than [`transport::MAX_MOTOR_LINE`] bytes (its start).
+    MotorTooLong { start: String },
+    /// An endpoint refused a connection or could not go on: why, in one sentence.
+    Refused(String),
 }
 
 /// A motor-endpoint message.
@@ -122,7 +125,7 @@ fn time_reply(t: f64) -> Vec<u8> {
 
 /// A running Pixy2 program.
 pub struct Pixy2Controller {
-    child: Child,
+    program: Program,
     events: Receiver<Event>,
     endpoints: transport::Endpoints,
     cams: Vec<CameraServer>,
@@ -133,44 +136,12 @@ pub struct Pixy2Controller {
     /// A sleeping program: wake time (s) and where its answer goes.
     sleep: Option<(f64, Sender<Vec<u8>>)>,
     timeout: Duration,
-    tail: Arc<Mutex<VecDeque<String>>>,
+    /// `controller.timeout_ms` as written, for messages.
+    timeout_ms: f64,
     started: bool,
     failed: bool,
-}
-
-/// Copies a program's output into the log file and the tail.
-fn pump(
-    rd: impl std::io::Read + Send + 'static,
-    log: Option<Arc<Mutex<std::fs::File>>>,
-    tail: Arc<Mutex<VecDeque<String>>>,
-) {
-    std::thread::spawn(move || {
-        let mut rd = BufReader::new(rd);
-        let mut buf = Vec::new();
-        while let Ok(n) = rd.read_until(b'\n', &mut buf) {
-            if n == 0 {
-                break;
-            }
-            if let Some(f) = &log {
-                if let Ok(mut f) = f.lock() {
-                    let _ = f.write_all(&buf);
-                    let _ = f.flush();
-                }
-            }
-            if let Ok(mut t) = tail.lock() {
-                let line: String = String::from_utf8_lossy(&buf)
-                    .trim_end()
-                    .chars()
-                    .take(200)
-                    .collect();
-                t.push_back(line);
-                while t.len() > TAIL {
-                    t.pop_front();
-                }
-            }
-            buf.clear();
-        }
-    });
+    /// The run was stopped while the controller waited: it holds the last command.
+    interrupted: bool,
 }
 
 impl Pixy2Controller {
@@ -189,10 +160,6 @@ impl Pixy2Controller {
         let endpoints = transport::Endpoints::open(n, c.pixy2_link, tx).map_err(spawn_err)?;
         let mut cmd = Process::new(&program);
         cmd.args(&c.command[1.min(c.command.len())..])
-            .current_dir(&dir)
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
             .env(
                 "PIXYTRACK_PIXY2_LINK",
                 match c.pixy2_link {
@@ -211,27 +178,19 @@ impl Pixy2Controller {
         for (i, p) in endpoints.camera_paths().iter().enumerate() {
             cmd.env(format!("PIXYTRACK_PIXY2_{}", i + 1), p);
         }
-        let mut child = cmd.spawn().map_err(spawn_err)?;
-        let log = match &env.stderr_log {
-            Some(p) => Some(Arc::new(Mutex::new(std::fs::File::create(p).map_err(
-                |source| ControllerError::Log {
-                    file: p.display().to_string(),
-                    source,
-                },
-            )?))),
-            None => None,
-        };
-        let tail = Arc::new(Mutex::new(VecDeque::new()));
-        if let Some(o) = child.stdout.take() {
-            pump(o, log.clone(), tail.clone());
-        }
-        if let Some(e) = child.stderr.take() {
-            pump(e, log, tail.clone());
-        }
+        let (program, _, _) = Program::spawn(
+            cmd,
+            &program,
+            &dir,
+            Streams::LogBoth,
+            env.stderr_log.as_deref(),
+            c.log_limit,
+            env.stop.clone(),
+        )?;
         let takes_calls = sc.sensors.model == SensorModel::Camera;
         let fps = sc.sensors.rate.round().clamp(0.0, 1e6) as u32;
         Ok(Self {
-            child,
+            program,
             events,
             endpoints,
             cams: (0..n)
@@ -246,9 +205,10 @@ impl Pixy2Controller {
             hold: [0.0, 0.0],
             sleep: None,
             timeout: Duration::from_secs_f64(c.timeout_ms / 1000.0),
-            tail,
+            timeout_ms: c.timeout_ms,
             started: false,
             failed: false,
+            interrupted: false,
         })
     }
 
@@ -269,30 +229,31 @@ impl Pixy2Controller {
         }
     }
 
-    /// Stops the program and builds the failure report.
+    /// Ends the program and everything it started, and builds the failure report.
     fn fail(&mut self, reason: String, line: Option<String>) -> ControllerFailure {
         self.failed = true;
-        let exit_status = match self.child.try_wait() {
-            Ok(Some(s)) => Some(s.to_string()),
-            _ => {
-                let _ = self.child.kill();
-                let _ = self.child.wait();
-                None
-            }
-        };
+        let exit_status = self.program.try_status();
         self.endpoints.close();
-        // Give the output readers a moment to catch the program's last lines.
-        std::thread::sleep(Duration::from_millis(50));
+        self.program.end();
         ControllerFailure {
             reason,
-            exit_status,
+            exit_status: exit_status.map(|s| s.to_string()),
             line: line.map(|l| l.trim_end().chars().take(200).collect()),
-            stderr_tail: self
-                .tail
-                .lock()
-                .map(|t| t.iter().cloned().collect())
-                .unwrap_or_default(),
+            stderr_tail: self.program.tail(Duration::from_millis(500)),
         }
+    }
+
+    /// The program (the process the command started) has exited: the run does not go on
+    /// with what it left behind, even if its children still talk to the endpoints.
+    fn exited(&mut self, t: f64) -> Option<ControllerFailure> {
+        self.program.try_status()?;
+        Some(self.fail(format!("the program exited at t = {t} s"), None))
+    }
+
+    /// What a stopped run's tick returns: the wheels held.
+    fn hold(&mut self, pixy: [Vec<PixyCall>; 3]) -> ControlOutput {
+        self.interrupted = true;
+        self.output(pixy)
     }
 }
 
@@ -312,11 +273,17 @@ impl Controller for Pixy2Controller {
                 None,
             ));
         };
+        let t = input.t;
+        let mut calls: [Vec<PixyCall>; 3] = Default::default();
+        if self.interrupted || self.program.stopped() {
+            return Ok(self.hold(calls));
+        }
+        if let Some(f) = self.exited(t) {
+            return Err(f);
+        }
         for (cam, &s) in self.cams.iter_mut().zip(&self.sensors) {
             cam.frame(&features[s]);
         }
-        let t = input.t;
-        let mut calls: [Vec<PixyCall>; 3] = Default::default();
         if let Some((until, reply)) = self.sleep.take() {
             if t < until - 1e-9 {
                 self.sleep = Some((until, reply));
@@ -334,23 +301,26 @@ impl Controller for Pixy2Controller {
         let mut served = 0u32;
         loop {
             let now = Instant::now();
-            let ev = match self.events.recv_timeout(
-                deadline
-                    .saturating_duration_since(now)
-                    .min(Duration::from_millis(20)),
-            ) {
+            let ev = match self
+                .events
+                .recv_timeout(deadline.saturating_duration_since(now).min(POLL))
+            {
                 Ok(ev) => ev,
                 Err(RecvTimeoutError::Timeout) => {
-                    if let Ok(Some(_)) = self.child.try_wait() {
-                        return Err(self.fail(format!("the program exited at t = {t} s"), None));
+                    if self.program.stopped() {
+                        return Ok(self.hold(calls));
+                    }
+                    if let Some(f) = self.exited(t) {
+                        return Err(f);
                     }
                     if Instant::now() >= deadline {
                         return Err(self.fail(
                             format!(
                                 "the program did not synchronise (a wheel command, a features \
                                  request without a new frame, or a sleep) within {} ms at t = {t} s \
-                                 (timeout_ms; the first tick allows at least {} s to start)",
-                                allowed.as_millis(),
+                                 (timeout_ms = {} ms; the first tick allows at least {} s to start)",
+                                allowed.as_secs_f64() * 1000.0,
+                                self.timeout_ms,
                                 STARTUP_GRACE.as_secs()
                             ),
                             None,
@@ -372,6 +342,15 @@ impl Controller for Pixy2Controller {
                     ),
                     None,
                 ));
+            }
+            // A flood of requests must not hide a stop or the program's end.
+            if served.is_multiple_of(64) {
+                if self.program.stopped() {
+                    return Ok(self.hold(calls));
+                }
+                if let Some(f) = self.exited(t) {
+                    return Err(f);
+                }
             }
             match ev {
                 Event::Packet { ep, packet, reply } => {
@@ -402,6 +381,17 @@ impl Controller for Pixy2Controller {
                         return Err(self.fail(format!("malformed motor line: {why}"), Some(line)))
                     }
                 },
+                Event::MotorTooLong { start } => {
+                    return Err(self.fail(
+                        format!(
+                            "malformed motor line: a line over {} bytes (the limit of a motor \
+                             line)",
+                            transport::MAX_MOTOR_LINE
+                        ),
+                        Some(start),
+                    ))
+                }
+                Event::Refused(why) => return Err(self.fail(why, None)),
             }
         }
         Ok(self.output(calls))
@@ -417,30 +407,23 @@ impl Controller for Pixy2Controller {
         let (_, rx) = mpsc::channel();
         drop(std::mem::replace(&mut self.events, rx));
         self.endpoints.close();
-        let deadline = Instant::now() + EXIT_GRACE;
-        loop {
-            match self.child.try_wait() {
-                Ok(Some(_)) => break,
-                Ok(None) if Instant::now() < deadline => {
-                    std::thread::sleep(Duration::from_millis(5))
-                }
-                _ => {
-                    let _ = self.child.kill();
-                    let _ = self.child.wait();
-                    break;
-                }
-            }
+        // The program may end by itself (the shipped links do); then it and what it started
+        // are ended.
+        if !self.interrupted {
+            let _ = self.program.wait_exit(EXIT_GRACE);
         }
+        self.program.end();
+    }
+
+    fn log_dropped(&self) -> u64 {
+        self.program.log_dropped()
     }
 }
 
 impl Drop for Pixy2Controller {
     fn drop(&mut self) {
-        if matches!(self.child.try_wait(), Ok(None)) {
-            let _ = self.child.kill();
-        }
-        let _ = self.child.wait();
         self.endpoints.close();
+        self.program.end();
     }
 }
 

@@ -109,6 +109,10 @@ pub struct Summary {
     /// Mean time per completed lap, s: the time the last whole lap was completed, from the
     /// first tick, over `laps`; `null` before the first lap.
     pub time_per_lap: Option<f64>,
+    /// Bytes of the controller program's output (`external`, `pixy2`) that did not go into
+    /// `controller.log` because it reached `controller.log_limit` (the log's last line says
+    /// the same); 0 when nothing was cut and for the built-in controllers.
+    pub controller_log_dropped_bytes: u64,
 }
 
 /// Figures computed from the rows alone.

@@ -10,6 +10,7 @@ mod camera_model_loop;
 mod camera_pipeline;
 mod cli;
 mod config_check;
+mod controller_safety;
 mod controllers;
 mod faults;
 mod fuzz;

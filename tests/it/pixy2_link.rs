@@ -100,7 +100,7 @@ fn script_run(script: &str, extra: &[&str]) -> (serde_json::Value, String, Strin
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("prog.py");
     let prelude = format!(
-        "import sys\nsys.path.insert(0, {:?})\nimport pixy, motors, struct, socket, os\n",
+        "import sys\nsys.path.insert(0, {:?})\nimport pixy, motors, struct, socket, os, time\n",
         root().join("python").display().to_string()
     );
     std::fs::write(&file, format!("{prelude}{script}")).unwrap();
@@ -350,4 +350,115 @@ fn the_arduino_sketch_builds_with_the_pixy2_library_and_completes_a_run() {
         );
         assert_eq!(log, plog, "{name}");
     }
+}
+
+#[test]
+fn the_sockets_live_in_a_fresh_private_folder_and_stale_ones_are_removed() {
+    use std::os::unix::fs::symlink;
+    if !have_python("the_sockets_live_in_a_fresh_private_folder_and_stale_ones_are_removed") {
+        return;
+    }
+    let tmp = std::env::temp_dir();
+    // A folder of a simulator that is gone (its pid has exited), one of a live process, a
+    // link of the pattern and a folder outside the pattern.
+    let mut gone = Command::new("true").spawn().unwrap();
+    let dead = gone.id();
+    gone.wait().unwrap();
+    let mut live = Command::new("sleep").arg("120").spawn().unwrap();
+    let stale = tmp.join(format!("pixytrack-{dead}-stale{}", std::process::id()));
+    let kept = tmp.join(format!(
+        "pixytrack-{}-live{}",
+        live.id(),
+        std::process::id()
+    ));
+    let other = tmp.join(format!("pixytrack-x{}-other", std::process::id()));
+    let target = tempfile::tempdir().unwrap();
+    std::fs::write(target.path().join("keep"), "x").unwrap();
+    let link = tmp.join(format!("pixytrack-{dead}-link{}", std::process::id()));
+    for d in [&stale, &kept, &other] {
+        std::fs::create_dir_all(d).unwrap();
+        std::fs::write(d.join("motors.sock"), "").unwrap();
+    }
+    let _ = std::fs::remove_file(&link);
+    symlink(target.path(), &link).unwrap();
+
+    let script = r#"
+d = os.path.dirname(os.environ["PIXYTRACK_MOTORS"])
+print("dir", d, oct(os.stat(d).st_mode & 0o777), flush=True)
+c = pixy.Pixy2(1)
+c.init()
+while True:
+    c.line_get_main_features()
+    motors.set_wheels(10.0, 10.0)
+"#;
+    let dirs: Vec<String> = (0..2)
+        .map(|_| {
+            let (s, _, clog) = script_run(script, &[]);
+            assert_eq!(s["outcome"], "ok", "{s}\n{clog}");
+            let line = clog.lines().find(|l| l.starts_with("dir ")).unwrap();
+            let parts: Vec<&str> = line.split(' ').collect();
+            assert_eq!(parts[2], "0o700", "{line}");
+            let name = Path::new(parts[1]).file_name().unwrap().to_str().unwrap();
+            let rest = name.strip_prefix("pixytrack-").unwrap();
+            let (pid, random) = rest.split_once('-').unwrap();
+            assert_eq!(pid, std::process::id().to_string(), "{name}");
+            assert!(random.len() >= 12, "{name}");
+            // Removed at the end.
+            assert!(!Path::new(parts[1]).exists(), "{line}");
+            parts[1].to_string()
+        })
+        .collect();
+    assert_ne!(dirs[0], dirs[1], "a folder was reused");
+    let gone_now = !stale.exists();
+    let (kept_ok, other_ok) = (kept.exists(), other.exists());
+    let link_ok = std::fs::symlink_metadata(&link).is_ok() && target.path().join("keep").exists();
+    let _ = live.kill();
+    let _ = live.wait();
+    for d in [&stale, &kept, &other] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+    let _ = std::fs::remove_file(&link);
+    assert!(gone_now, "the stale folder of a dead pid was left");
+    assert!(kept_ok, "the folder of a live process was removed");
+    assert!(other_ok, "a folder outside the pattern was removed");
+    assert!(link_ok, "a link was followed or removed");
+}
+
+#[test]
+fn too_many_connections_and_long_motor_lines_are_reported_as_such() {
+    if !have_python("too_many_connections_and_long_motor_lines_are_reported_as_such") {
+        return;
+    }
+    let (s, _, clog) = script_run(
+        r#"
+socks = []
+for i in range(40):
+    k = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    k.connect(os.environ["PIXYTRACK_MOTORS"])
+    socks.append(k)
+while True:
+    motors.set_wheels(10.0, 10.0)
+"#,
+        &["duration=2"],
+    );
+    assert_eq!(s["outcome"], "controller_failed", "{s}\n{clog}");
+    let why = s["controller_failure"]["reason"].as_str().unwrap();
+    assert!(
+        why.contains("more than 16 connections") && why.contains("PIXYTRACK_MOTORS"),
+        "{why}"
+    );
+
+    let (s, _, clog) = script_run(
+        r#"
+k = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+k.connect(os.environ["PIXYTRACK_MOTORS"])
+k.sendall(b'{"w_left": 1, "w_right": 1, "pad": "' + b"x" * 100000 + b'"}\n')
+time.sleep(30)
+"#,
+        &[],
+    );
+    assert_eq!(s["outcome"], "controller_failed", "{s}\n{clog}");
+    let why = s["controller_failure"]["reason"].as_str().unwrap();
+    assert!(why.contains("over 65536 bytes"), "{why}");
+    assert!(!why.contains("not JSON"), "{why}");
 }
