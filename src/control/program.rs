@@ -402,10 +402,21 @@ impl Program {
     }
 
     /// The program's exit status, if it has exited (the program itself, not its children).
+    /// The program is not reaped before [`Self::end`]: while it is a zombie its pid, the
+    /// group's id, cannot be taken by another process, so the group signalled at the end is
+    /// the program's.
     pub(crate) fn try_status(&mut self) -> Option<ExitStatus> {
+        use rustix::process::{waitid, WaitId, WaitIdOptions};
+        use std::os::unix::process::ExitStatusExt;
         if self.status.is_none() {
-            if let Ok(Some(s)) = self.child.try_wait() {
-                self.status = Some(s);
+            let opts = WaitIdOptions::EXITED | WaitIdOptions::NOHANG | WaitIdOptions::NOWAIT;
+            if let Ok(Some(st)) = waitid(WaitId::Pid(self.pgid), opts) {
+                let raw = match (st.exit_status(), st.terminating_signal()) {
+                    (Some(code), _) => (code & 0xff) << 8,
+                    (None, Some(sig)) => sig | if st.dumped() { 0x80 } else { 0 },
+                    _ => return None,
+                };
+                self.status = Some(ExitStatus::from_raw(raw));
             }
         }
         self.status
@@ -495,58 +506,62 @@ impl Program {
         }
         self.ended = true;
         let me = std::process::id() as i32;
+        let leader = self.pgid.as_raw_nonzero().get();
+        let live = |m: &[ProcInfo]| m.iter().any(|p| !p.zombie);
         let mut members = self.members();
-        let alive = |m: &[ProcInfo]| m.iter().any(|p| !p.zombie);
-        if alive(&members) || self.try_status().is_none() {
+        if live(&members) {
             self.signal_all(&members, Signal::TERM);
             let deadline = Instant::now() + TERM_GRACE;
             let mut last_scan = Instant::now();
-            loop {
+            while Instant::now() < deadline && live(&members) {
                 std::thread::sleep(Duration::from_millis(10));
-                let _ = self.try_status();
                 if last_scan.elapsed() >= Duration::from_millis(100) {
                     members = self.members();
                     last_scan = Instant::now();
-                }
-                let gone = members
-                    .iter()
-                    .all(|p| stat_of(p.pid).is_none_or(|s| s.zombie));
-                if (gone && self.status.is_some()) || Instant::now() >= deadline {
-                    break;
+                } else {
+                    for p in members.iter_mut() {
+                        p.zombie = stat_of(p.pid).is_none_or(|s| s.zombie);
+                    }
                 }
             }
+        }
+        // SIGKILL what is left (again, for what it forks meanwhile) and reap what was
+        // re-parented here, until nothing of the program is left; bounded, as a process in
+        // uninterruptible sleep may take long to die.
+        let deadline = Instant::now() + Duration::from_secs(1);
+        loop {
             members = self.members();
-            if alive(&members) || self.try_status().is_none() {
+            if live(&members) {
                 self.signal_all(&members, Signal::KILL);
             }
+            let mut left = false;
+            for p in members.iter().filter(|p| p.pid != leader) {
+                if p.zombie && p.ppid == me {
+                    if let Some(q) = pid(p.pid) {
+                        let _ =
+                            rustix::process::waitpid(Some(q), rustix::process::WaitOptions::NOHANG);
+                    }
+                } else {
+                    // Alive, or a zombie about to be re-parented here.
+                    left = true;
+                }
+            }
+            if !left || Instant::now() >= deadline {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(10));
         }
+        let _ = self.try_status();
         if self.status.is_none() {
             let _ = self.child.kill();
-            self.status = self.child.wait().ok();
+        }
+        // Reaped only now (see `try_status`).
+        match self.child.wait() {
+            Ok(st) if self.status.is_none() => self.status = Some(st),
+            _ => {}
         }
         if let Ok(mut owned) = OWNED.lock() {
-            let raw = self.child.id() as i32;
-            owned.retain(|p| *p != raw);
-        }
-        // Reap what was re-parented here (bounded: a process in uninterruptible sleep may
-        // take a while to die; it is left to init's successor, this process, later).
-        let deadline = Instant::now() + Duration::from_secs(1);
-        let mut left: Vec<i32> = members
-            .iter()
-            .filter(|p| p.ppid == me && p.pid != self.pgid.as_raw_nonzero().get())
-            .map(|p| p.pid)
-            .collect();
-        while !left.is_empty() && Instant::now() < deadline {
-            left.retain(|&p| {
-                let Some(q) = pid(p) else { return false };
-                match rustix::process::waitpid(Some(q), rustix::process::WaitOptions::NOHANG) {
-                    Ok(Some(_)) | Err(_) => false,
-                    Ok(None) => true,
-                }
-            });
-            if !left.is_empty() {
-                std::thread::sleep(Duration::from_millis(5));
-            }
+            owned.retain(|p| *p != leader);
         }
         reap_orphans();
         // The pipes close with the last process; the readers then reach their end.

@@ -218,7 +218,7 @@ fn a_pixy2_program_whose_child_drives_on_after_it_exited_fails_the_run() {
     let m = marker("pixy2-orphan");
     // The program hands the wheels to a child and exits; the child would drive on forever.
     let script = "M = sys.argv[1]\nmotors.set_wheels(10.0, 10.0)\nif os.fork() == 0:\n    \
-                  sys.argv[0] = M\n    while True:\n        motors.set_wheels(2.0, 2.0)\n\
+                  time.sleep(0.1)\n    while True:\n        motors.set_wheels(2.0, 2.0)\n\
                   else:\n    os._exit(0)\n";
     let mut sc = pixy2(dir.path(), script, &["duration=3"]);
     // The child's command line is the parent's: the marker is an argument of both.

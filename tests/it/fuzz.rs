@@ -1,7 +1,10 @@
 //! A deterministic fuzz test of what users feed the simulator: mutated scenario files through
 //! loading and validation (what `check` does), the accepted ones through a short run, and
 //! mutated or random images through the extractor. Nothing may panic, hang or write outside
-//! a temporary folder, and every refusal is one line.
+//! a temporary folder, and every refusal is one line. A controller arm runs 200 misbehaving
+//! programs of both controller kinds (silence, floods, forks, bad replies, early exits):
+//! each run ends `ok` or `controller_failed` in bounded time, leaves no process behind and
+//! keeps `controller.log` under its limit.
 //!
 //! Every case derives its input from `SEED` and its index, so a failure names the case and
 //! reproduces exactly: rerun with the same seed and look at case N.
@@ -560,4 +563,340 @@ fn image_case(r: &mut ChaCha8Rng, base: &[u8]) -> (Vec<u8>, bool) {
         _ => (0..r.gen_range(0..2000)).map(|_| r.gen::<u8>()).collect(),
     };
     (bytes, resize)
+}
+
+/// Misbehaving controller programs, both kinds, from a seeded generator.
+const CONTROLLER_CASES: u64 = 200;
+
+/// A reply that drives the robot straight on at 10 rad/s per wheel.
+const REPLY: &str = r#"{"w_left": 10, "w_right": 10}"#;
+
+/// One generated program: (kind, command, whether it must end `ok`, whether it must end
+/// `controller_failed`, a name for messages). The marker is in every process's command line.
+fn controller_case(
+    r: &mut ChaCha8Rng,
+    case: u64,
+    marker: &str,
+    python: bool,
+) -> (String, Vec<String>, Option<&'static str>, String) {
+    let k = r.gen_range(1..6);
+    let loop_sh = format!("while read t; do echo '{REPLY}'; done");
+    let counted = |body: &str| {
+        format!("read h; i=0; while read t; do i=$((i+1)); if [ $i -gt {k} ]; then {body}; fi; echo '{REPLY}'; done")
+    };
+    let setsid = "if command -v setsid >/dev/null; then S=setsid; else S=; fi; ";
+    let forks = [
+        "(while :; do sleep 1; done) &".to_string(),
+        "(exec </dev/null >/dev/null 2>&1; while :; do sleep 1; done) &".to_string(),
+        format!("{setsid}$S sh -c 'while :; do sleep 1; done' {marker} &"),
+        format!(
+            "{setsid}$S sh -c 'while :; do sleep 1; done' {marker} </dev/null >/dev/null 2>&1 &"
+        ),
+        format!("sh -c 'sh -c \"while :; do sleep 1; done\" {marker} & exit 0' {marker}"),
+    ];
+    let sh = |script: String| {
+        vec![
+            "sh".to_string(),
+            "-c".to_string(),
+            script,
+            marker.to_string(),
+        ]
+    };
+    if case.is_multiple_of(2) || !python {
+        let bad = [
+            "[1, 2]".to_string(),
+            r#"{"w_left": NaN, "w_right": 0}"#.to_string(),
+            r#"{"w_left": 1}"#.to_string(),
+            r#"{"w_left": 1e999, "w_right": 0}"#.to_string(),
+            "not json".to_string(),
+            r#"{"w_left": 1, "w_right": 1, "x": 2}"#.to_string(),
+            format!(
+                r#"{{"w_left": 1, "w_right": 1, "log": {{{}}}}}"#,
+                (0..300)
+                    .map(|i| format!(r#""n{i}": 1"#))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        ];
+        let (name, script, want) = match r.gen_range(0..10) {
+            0 => ("ok".into(), format!("read h; {loop_sh}"), Some("ok")),
+            1 => (
+                "ignores end".into(),
+                format!(
+                    r#"read h; while read t; do case "$t" in *'"end"'*) sleep 1000;; esac; echo '{REPLY}'; done"#
+                ),
+                Some("ok"),
+            ),
+            2 => (
+                format!("silent after {k}"),
+                counted("sleep 1000"),
+                Some("controller_failed"),
+            ),
+            3 => {
+                let n = r.gen_range(1_000..300_000);
+                (
+                    format!("{n} bytes of stderr a tick"),
+                    format!("read h; while read t; do head -c {n} /dev/zero | tr '\\0' x >&2; echo '{REPLY}'; done"),
+                    Some("ok"),
+                )
+            }
+            4 => (
+                "floods stdout".into(),
+                "read h; yes".into(),
+                Some("controller_failed"),
+            ),
+            5 => {
+                let f = forks.choose(r).unwrap().clone();
+                let exit = r.gen_bool(0.5);
+                let tail = if exit {
+                    counted("exit 3")
+                } else {
+                    format!("read h; {loop_sh}")
+                };
+                (
+                    format!("forks `{f}`, exits: {exit}"),
+                    format!("{f}\n{tail}"),
+                    Some(if exit { "controller_failed" } else { "ok" }),
+                )
+            }
+            6 => {
+                let b = bad.choose(r).unwrap().clone();
+                let mut bb = b.replace('\'', "'\\''");
+                bb.truncate(bb.len().min(5000));
+                (
+                    format!("replies {}", &b[..b.len().min(40)]),
+                    counted(&format!("echo '{bb}'; continue")),
+                    Some("controller_failed"),
+                )
+            }
+            7 => {
+                let how = ["exit 3", "kill -SEGV $$", "exit 0"]
+                    .choose(r)
+                    .unwrap()
+                    .to_string();
+                (
+                    format!("{how} after {k}"),
+                    counted(&how),
+                    Some("controller_failed"),
+                )
+            }
+            8 => (
+                "closes stdout".into(),
+                "read h; exec 1>&-; sleep 1000".into(),
+                Some("controller_failed"),
+            ),
+            _ => (
+                "a line over 1 MiB".into(),
+                counted("head -c 1100000 /dev/zero | tr '\\0' x; echo; continue"),
+                Some("controller_failed"),
+            ),
+        };
+        return ("external".into(), sh(script), want, name);
+    }
+    let py_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("python");
+    let prelude = format!(
+        "import sys, os, time, socket, subprocess\nsys.path.insert(0, {:?})\nimport pixy, motors\nM = sys.argv[1]\n",
+        py_dir.display().to_string()
+    );
+    let drive = "c = pixy.Pixy2(1)\nc.init()\nwhile True:\n    c.line_get_main_features()\n    motors.set_wheels(10, 10)\n";
+    let (name, body, want): (String, String, Option<&'static str>) = match r.gen_range(0..10) {
+        0 => ("ok".into(), drive.into(), Some("ok")),
+        1 => ("never synchronises after its first tick".into(), "c = pixy.Pixy2(1)\nc.init()\nmotors.set_wheels(10, 10)\nwhile True:\n    c.get_version()\n".into(), Some("controller_failed")),
+        2 => (format!("silent after {k}"), format!("for i in range({k}):\n    motors.set_wheels(10, 10)\ntime.sleep(1000)\n"), Some("controller_failed")),
+        3 => ("malformed motor line".into(), "motors.set_wheels(10, 10)\nmotors._send({'w_left': 1})\n".into(), Some("controller_failed")),
+        4 => (
+            "a motor line over 64 KiB".into(),
+            "k = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)\nk.connect(os.environ['PIXYTRACK_MOTORS'])\nk.sendall(b'{\"pad\": \"' + b'x' * 70000 + b'\"}\\n')\ntime.sleep(1000)\n".into(),
+            Some("controller_failed"),
+        ),
+        5 => (
+            "40 connections".into(),
+            "ks = []\nfor i in range(40):\n    k = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)\n    k.connect(os.environ['PIXYTRACK_MOTORS'])\n    ks.append(k)\nwhile True:\n    motors.set_wheels(10, 10)\n".into(),
+            Some("controller_failed"),
+        ),
+        6 => (format!("exits after {k}"), format!("for i in range({k}):\n    motors.set_wheels(10, 10)\nsys.exit(3)\n"), Some("controller_failed")),
+        7 => (
+            "its child drives on".into(),
+            "motors.set_wheels(10, 10)\nif os.fork() == 0:\n    time.sleep(0.1)\n    while True:\n        motors.set_wheels(10, 10)\nos._exit(0)\n".into(),
+            Some("controller_failed"),
+        ),
+        8 => {
+            let setsid = r.gen_bool(0.5);
+            let closed = r.gen_bool(0.5);
+            let io = if closed { ", stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL" } else { "" };
+            (
+                format!("forks (setsid {setsid}, pipes closed {closed})"),
+                format!("subprocess.Popen([sys.executable, '-c', 'import time\\nwhile True: time.sleep(1)', M], start_new_session={}{io})\n{drive}", if setsid { "True" } else { "False" }),
+                Some("ok"),
+            )
+        }
+        _ => {
+            let n = r.gen_range(1_000..100_000);
+            (format!("{n} bytes of stdout a tick"), format!("c = pixy.Pixy2(1)\nc.init()\nwhile True:\n    sys.stdout.write('y' * {n} + '\\n')\n    c.line_get_main_features()\n    motors.set_wheels(10, 10)\n"), Some("ok"))
+        }
+    };
+    (
+        "pixy2".into(),
+        vec![
+            "python3".into(),
+            "-c".into(),
+            format!("{prelude}{body}"),
+            marker.to_string(),
+        ],
+        want,
+        name,
+    )
+}
+
+/// Live processes whose command line holds `marker`.
+fn marked(marker: &str) -> Vec<i32> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Some(pid) = e.file_name().to_str().and_then(|n| n.parse::<i32>().ok()) else {
+            continue;
+        };
+        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
+            if String::from_utf8_lossy(&cmd).contains(marker) {
+                out.push(pid);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn fuzz_controller_programs() {
+    let python = std::process::Command::new("python3")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !python {
+        crate::skip::cannot_run(
+            "fuzz_controller_programs (pixy2 half)",
+            "python3 is not installed",
+        );
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let next = Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let failures = Arc::new(std::sync::Mutex::new(Vec::<String>::new()));
+    let worst = Arc::new(std::sync::Mutex::new(0.0f64));
+    let workers: Vec<_> = (0..3)
+        .map(|_| {
+            let (next, failures, worst) = (next.clone(), failures.clone(), worst.clone());
+            let root = dir.path().to_path_buf();
+            std::thread::spawn(move || loop {
+                let case = next.fetch_add(1, Ordering::SeqCst);
+                if case >= CONTROLLER_CASES {
+                    return;
+                }
+                let mut r = rng(7, case);
+                let marker = format!("pixytrack-fuzz-{}-{case}-x", std::process::id());
+                let (kind, cmd, want, name) = controller_case(&mut r, case, &marker, python);
+                let timeout_ms = r.gen_range(100..400);
+                let log_limit = r.gen_range(1_000..200_000u64);
+                let sets = vec![
+                    format!(
+                        "sensors.model={}",
+                        if kind == "external" {
+                            "truth"
+                        } else {
+                            "geometric"
+                        }
+                    ),
+                    "plant.model=kinematic".to_string(),
+                    "duration=0.2".to_string(),
+                    format!("controller.kind={kind}"),
+                    format!("controller.timeout_ms={timeout_ms}"),
+                    format!("controller.log_limit={log_limit}"),
+                    format!(
+                        "controller.command={}",
+                        serde_json::to_string(&cmd).unwrap()
+                    ),
+                ];
+                let fail = |msg: String| {
+                    failures
+                        .lock()
+                        .unwrap()
+                        .push(format!("case {case} ({kind}, {name}): {msg}"))
+                };
+                let sc = match Scenario::builtin("paper-fig5", &sets) {
+                    Ok(sc) => sc,
+                    Err(e) => {
+                        fail(format!("refused: {e}"));
+                        continue;
+                    }
+                };
+                let out = root.join(format!("c{case}"));
+                let opts = RunOptions {
+                    out_dir: Some(out.clone()),
+                    plots: false,
+                    video: None,
+                    ..RunOptions::in_memory()
+                };
+                let t0 = Instant::now();
+                let res = run(&sc, &opts, |_| {});
+                let took = t0.elapsed().as_secs_f64();
+                match res {
+                    Err(e) => fail(format!("the run failed: {e}")),
+                    Ok(rep) => {
+                        let o = rep.summary.outcome.as_str();
+                        if o != "ok" && o != "controller_failed" {
+                            fail(format!("outcome {o}"));
+                        } else if want.is_some_and(|w| w != o) {
+                            fail(format!(
+                                "outcome {o}, wanted {want:?}: {:?}",
+                                rep.summary.controller_failure
+                            ));
+                        }
+                    }
+                }
+                // The timeout once, the 2 s a program may take to exit (after `end`, or
+                // after closing its stdout), 1 s, and 4 s for an interpreter's start on a
+                // loaded machine (the first reply may take 10 s: no case is silent then).
+                let bound = f64::from(timeout_ms) / 1000.0 + 2.0 + 1.0 + 4.0;
+                {
+                    let mut w = worst.lock().unwrap();
+                    *w = w.max(took - f64::from(timeout_ms) / 1000.0);
+                }
+                if took > bound {
+                    fail(format!("took {took:.2} s (timeout_ms = {timeout_ms})"));
+                }
+                let log_len = std::fs::metadata(out.join("controller.log")).map_or(0, |m| m.len());
+                if log_len > log_limit + 400 {
+                    fail(format!(
+                        "controller.log has {log_len} bytes, the limit is {log_limit}"
+                    ));
+                }
+                let t1 = Instant::now();
+                let mut left = marked(&marker);
+                while !left.is_empty() && t1.elapsed() < Duration::from_secs(5) {
+                    std::thread::sleep(Duration::from_millis(50));
+                    left = marked(&marker);
+                }
+                if !left.is_empty() {
+                    for p in &left {
+                        let _ = std::process::Command::new("kill")
+                            .args(["-KILL", &p.to_string()])
+                            .status();
+                    }
+                    fail(format!("processes survived: {left:?}"));
+                }
+                let _ = std::fs::remove_dir_all(&out);
+            })
+        })
+        .collect();
+    for w in workers {
+        w.join().unwrap();
+    }
+    let f = failures.lock().unwrap();
+    eprintln!(
+        "fuzz_controller_programs: {CONTROLLER_CASES} programs, the slowest ended {:.2} s after its timeout",
+        *worst.lock().unwrap()
+    );
+    assert!(
+        f.is_empty(),
+        "{} of {CONTROLLER_CASES} cases failed:\n{}",
+        f.len(),
+        f.join("\n")
+    );
 }
