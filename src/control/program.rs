@@ -87,18 +87,19 @@ impl LogSink {
         }
     }
 
-    /// Writes what fits under the limit and counts the rest (nothing is written, only
-    /// counted, without a file or once the log is closed).
+    /// Writes what fits under the limit and counts the rest. Without a file (a run that
+    /// keeps no folder) nothing is written or counted; once the log is closed, nothing more.
     fn write(&self, bytes: &[u8]) {
         let Ok(mut s) = self.state.lock() else {
             return;
         };
-        if s.closed.is_some() {
+        if s.closed.is_some() || s.file.is_none() {
             return;
         }
         let room = s.limit.saturating_sub(s.written);
         let n = (bytes.len() as u64).min(room) as usize;
         if let (Some(f), true) = (s.file.as_mut(), n > 0) {
+            // A full disk is not the program's failure: the bytes are counted as written.
             let _ = f.write_all(&bytes[..n]);
         }
         s.written += n as u64;
