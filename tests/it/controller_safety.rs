@@ -272,6 +272,11 @@ for line in sys.stdin:
     );
     assert!(note.len() < 400, "{note}");
 
+    // A run without a folder keeps no log, so nothing is counted as cut.
+    let r = run(&sc, &RunOptions::in_memory(), |_| {}).unwrap();
+    assert_eq!(r.summary.outcome, "ok");
+    assert_eq!(r.summary.controller_log_dropped_bytes, 0);
+
     // Under the limit: nothing is cut, and the summary says 0.
     let sc = external(dir.path(), script, &["duration=0.05"]);
     let (s, _, clog) = run_in(&sc, &dir.path().join("small"), None);
