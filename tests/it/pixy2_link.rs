@@ -364,7 +364,7 @@ fn the_sockets_live_in_a_fresh_private_folder_and_stale_ones_are_removed() {
     let mut gone = Command::new("true").spawn().unwrap();
     let dead = gone.id();
     gone.wait().unwrap();
-    let mut live = Command::new("sleep").arg("120").spawn().unwrap();
+    let live = Command::new("sleep").arg("120").spawn().unwrap();
     let stale = tmp.join(format!("pixytrack-{dead}-stale{}", std::process::id()));
     let kept = tmp.join(format!(
         "pixytrack-{}-live{}",
@@ -381,6 +381,18 @@ fn the_sockets_live_in_a_fresh_private_folder_and_stale_ones_are_removed() {
     }
     let _ = std::fs::remove_file(&link);
     symlink(target.path(), &link).unwrap();
+    /// Removes the fixtures and ends the live process however the test ends.
+    struct Cleanup(Vec<PathBuf>, PathBuf, std::process::Child);
+    impl Drop for Cleanup {
+        fn drop(&mut self) {
+            let _ = self.2.kill();
+            let _ = self.2.wait();
+            for d in &self.0 {
+                let _ = std::fs::remove_dir_all(d);
+            }
+            let _ = std::fs::remove_file(&self.1);
+        }
+    }
 
     let script = r#"
 d = os.path.dirname(os.environ["PIXYTRACK_MOTORS"])
@@ -391,6 +403,11 @@ while True:
     c.line_get_main_features()
     motors.set_wheels(10.0, 10.0)
 "#;
+    let _cleanup = Cleanup(
+        vec![stale.clone(), kept.clone(), other.clone()],
+        link.clone(),
+        live,
+    );
     let dirs: Vec<String> = (0..2)
         .map(|_| {
             let (s, _, clog) = script_run(script, &[]);
@@ -412,12 +429,7 @@ while True:
     let gone_now = !stale.exists();
     let (kept_ok, other_ok) = (kept.exists(), other.exists());
     let link_ok = std::fs::symlink_metadata(&link).is_ok() && target.path().join("keep").exists();
-    let _ = live.kill();
-    let _ = live.wait();
-    for d in [&stale, &kept, &other] {
-        let _ = std::fs::remove_dir_all(d);
-    }
-    let _ = std::fs::remove_file(&link);
+    drop(_cleanup);
     assert!(gone_now, "the stale folder of a dead pid was left");
     assert!(kept_ok, "the folder of a live process was removed");
     assert!(other_ok, "a folder outside the pattern was removed");
