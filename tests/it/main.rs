@@ -11,6 +11,7 @@ mod camera_pipeline;
 mod camera_sampling;
 mod cli;
 mod config_check;
+mod controller_safety;
 mod controllers;
 mod faults;
 mod fuzz;
