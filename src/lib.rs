@@ -6,6 +6,9 @@
 //! driven by the fixed-rate loop in `sim`. Two leaf modules hold what every stage shares:
 //! `geometry` (frames, poses, the sensor rig, the circle) and `pixy2` (the camera's fixed sizes).
 
+/// The simulator's version (the crate's, as `summary.json` and `pixytrack --version` give it).
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
 pub mod check;
 pub mod config;
 pub mod control;

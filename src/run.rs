@@ -116,6 +116,9 @@ pub struct RunReport {
     /// `run.mcap`: its size, bytes, and the wall time spent writing it on the run's thread,
     /// s (zstd compresses on a thread of its own); `None` without it.
     pub mcap: Option<(u64, f64)>,
+    /// The controller's extra log columns, without their `ext_` prefix (`log.csv`'s last
+    /// columns; the values are each row's `ext`).
+    pub ext_columns: Vec<String>,
 }
 
 /// Builds the summary of a finished simulation from its rows' online metrics.
@@ -235,10 +238,7 @@ impl Video {
         fmt: VideoFormat,
         adapter: AdapterPreference,
     ) -> Result<Self, RunError> {
-        let scene = match sim.sensing().scene() {
-            Some(s) => s,
-            None => Scene::new(sc, adapter)?.shared(),
-        };
+        let scene = video_scene(sim, adapter)?;
         let [w, h] = sc.render.overview_resolution;
         let fps = sc.render.video_fps;
         let mut writer = VideoWriter::create(path, fmt, w, h + INSET_STRIP_PX, fps as u32)?;
@@ -275,38 +275,8 @@ impl Video {
             return Ok(());
         }
         let t0 = Instant::now();
-        let pose = sim.plant_state().pose;
-        let mut scene = self.scene.lock().map_err(|_| OutputError::Plot {
-            path: "video".into(),
-            msg: "renderer poisoned".into(),
-        })?;
-        let (insets, overlays) = match sim.sensing().camera_frame() {
-            Some(f) => (
-                f.images.clone(),
-                std::array::from_fn(|i| {
-                    inset_of_features(&f.features[i], row.sensors_valid & (1 << i) != 0)
-                }),
-            ),
-            None => {
-                let imgs = scene.render_views(&pose, row.t, self.next)?;
-                let ov =
-                    std::array::from_fn(|i| inset_of_segment(row.segments[i].as_ref(), footprint));
-                (imgs, ov)
-            }
-        };
-        let overview = scene.render_overview(&pose, row.t)?;
-        drop(scene);
-        // The camera insets go in a strip under the overview, so they never hide the robot.
-        let mut canvas = image::RgbaImage::from_pixel(
-            overview.width(),
-            overview.height() + INSET_STRIP_PX,
-            image::Rgba([40, 40, 44, 255]),
-        );
-        image::imageops::replace(&mut canvas, &overview, 0, 0);
-        let caption = format!(
-            "t {:.2} s  e1 {:+.3} m  e2 {:+.3} m  e3 {:+.3} rad  v {:.2} m/s  w {:.2} rad/s  [{}]",
-            row.t, row.e[0], row.e[1], row.e[2], row.v, row.w, row.estimate_mode
-        );
+        let (canvas, insets, overlays, caption) =
+            frame_parts(sim, &self.scene, &FrameTick::of(row), footprint, self.next)?;
         // One frame per video tick that this control tick reaches (control rate >= fps).
         let mut repeat = 0;
         while row.t + 1e-9 >= self.next as f64 / self.fps {
@@ -342,6 +312,127 @@ impl Video {
             None => Ok(0),
         }
     }
+}
+
+/// The scene a run's video renders with: the sensing model's own (camera sensing), else a new
+/// one on the adapter `adapter` picks.
+pub fn video_scene(sim: &Simulation, adapter: AdapterPreference) -> Result<SharedScene, RunError> {
+    Ok(match sim.sensing().scene() {
+        Some(s) => s,
+        None => Scene::new(sim.scenario(), adapter)?.shared(),
+    })
+}
+
+/// One video frame as a run's video shows it after the control tick of `row` (the pose is the
+/// plant's now): the overview with the three camera views in a strip under it, their
+/// features drawn on them, and the caption. With `row = None` (before the first tick), the
+/// caption and overlays show the reading the next tick will use, with v = w = 0. `index`
+/// numbers the frame (sensing without cameras renders its views with it); `scene` is
+/// [`video_scene`]'s.
+pub fn video_frame(
+    sim: &Simulation,
+    scene: &SharedScene,
+    row: Option<&LogRow>,
+    index: u64,
+) -> Result<image::RgbaImage, RunError> {
+    let footprint = crate::geometry::SensorRig::of(sim.scenario()).footprint;
+    let tick = match row {
+        Some(r) => FrameTick::of(r),
+        None => {
+            let reading = sim.current_reading();
+            FrameTick {
+                t: sim.time().min(sim.scenario().duration),
+                e: reading.map_or([f64::NAN; 3], |r| r.estimate.e),
+                vw: [0.0, 0.0],
+                mode: reading.map_or("none", |r| r.estimate.mode.as_str()),
+                sensors_valid: reading.map_or(0, |r| r.estimate.sensors_valid),
+                segments: reading.map_or([None; 3], |r| r.segments),
+            }
+        }
+    };
+    let (canvas, insets, overlays, caption) = frame_parts(sim, scene, &tick, footprint, index)?;
+    Ok(compose_frame(&canvas, &insets, &overlays, &caption))
+}
+
+/// What a video frame shows of a control tick.
+struct FrameTick {
+    /// Simulated time, s.
+    t: f64,
+    /// The estimated errors.
+    e: [f64; 3],
+    /// The commanded (v, w), m/s and rad/s.
+    vw: [f64; 2],
+    /// The estimator's mode.
+    mode: &'static str,
+    /// The sensors' validity bits.
+    sensors_valid: u8,
+    /// Each sensor's segment.
+    segments: [Option<crate::estimate::Segment>; 3],
+}
+
+impl FrameTick {
+    fn of(row: &LogRow) -> Self {
+        Self {
+            t: row.t,
+            e: row.e,
+            vw: [row.v, row.w],
+            mode: row.estimate_mode,
+            sensors_valid: row.sensors_valid,
+            segments: row.segments,
+        }
+    }
+}
+
+/// The parts of a video frame before composing (the run's video composes on its encoder
+/// thread): the canvas (overview over an empty strip), the camera views, their overlays and
+/// the caption.
+type FrameParts = (
+    image::RgbaImage,
+    [image::RgbaImage; 3],
+    [InsetOverlay; 3],
+    String,
+);
+
+/// [`video_frame`]'s parts.
+fn frame_parts(
+    sim: &Simulation,
+    scene: &SharedScene,
+    row: &FrameTick,
+    footprint: [f64; 2],
+    index: u64,
+) -> Result<FrameParts, RunError> {
+    let pose = sim.plant_state().pose;
+    let mut scene = scene.lock().map_err(|_| OutputError::Plot {
+        path: "video".into(),
+        msg: "renderer poisoned".into(),
+    })?;
+    let (insets, overlays) = match sim.sensing().camera_frame() {
+        Some(f) => (
+            f.images.clone(),
+            std::array::from_fn(|i| {
+                inset_of_features(&f.features[i], row.sensors_valid & (1 << i) != 0)
+            }),
+        ),
+        None => {
+            let imgs = scene.render_views(&pose, row.t, index)?;
+            let ov = std::array::from_fn(|i| inset_of_segment(row.segments[i].as_ref(), footprint));
+            (imgs, ov)
+        }
+    };
+    let overview = scene.render_overview(&pose, row.t)?;
+    drop(scene);
+    // The camera insets go in a strip under the overview, so they never hide the robot.
+    let mut canvas = image::RgbaImage::from_pixel(
+        overview.width(),
+        overview.height() + INSET_STRIP_PX,
+        image::Rgba([40, 40, 44, 255]),
+    );
+    image::imageops::replace(&mut canvas, &overview, 0, 0);
+    let caption = format!(
+        "t {:.2} s  e1 {:+.3} m  e2 {:+.3} m  e3 {:+.3} rad  v {:.2} m/s  w {:.2} rad/s  [{}]",
+        row.t, row.e[0], row.e[1], row.e[2], row.vw[0], row.vw[1], row.mode
+    );
+    Ok((canvas, insets, overlays, caption))
 }
 
 /// One video frame on its way to the encoder thread.
@@ -540,6 +631,7 @@ pub fn run(
         video_time,
         video_frames,
         mcap,
+        ext_columns: sim.ext_columns().to_vec(),
     })
 }
 

@@ -147,6 +147,14 @@ pub struct Simulation {
     obstacles: bool,
     /// (t, x, y, |v commanded|) at the control ticks of the last [`STUCK_AFTER`] s.
     recent: VecDeque<(f64, f64, f64, f64)>,
+    /// Whether the loop stands at a control tick whose sensing is done and whose control is
+    /// not (see [`Simulation::advance`]).
+    due: bool,
+    /// When the sensing of the current step ended, if it sensed (the start of control's
+    /// time).
+    sensed_at: Option<Instant>,
+    /// The route's nearest point to the robot at the due control tick.
+    near: Option<crate::geometry::path::Nearest>,
     /// Wall time per stage.
     pub times: StageTimes,
 }
@@ -214,6 +222,9 @@ impl Simulation {
             obstacles: sc.plant.model == crate::config::PlantModel::Rapier
                 && !crate::plant::rapier::all_obstacles(sc).is_empty(),
             recent: VecDeque::new(),
+            due: false,
+            sensed_at: None,
+            near: None,
             times: StageTimes::default(),
         }
     }
@@ -312,48 +323,98 @@ impl Simulation {
         self.sensing.as_ref()
     }
 
-    /// Advances to the next control tick and returns its log row, or `None` at the end.
+    /// Advances to the next control tick and returns its log row, or `None` at the end: the
+    /// scenario's controller acts ([`Self::tick`] with no wheel command).
+    pub fn next_row(&mut self) -> Result<Option<LogRow>, SimError> {
+        self.tick(None)
+    }
+
+    /// Runs the loop up to the next control tick and stops there with the tick's sensing done
+    /// and its control due: the plant is stepped and the cameras expose on the way. Returns
+    /// `false` once the run has ended (then nothing is due). Calling it again while a tick is
+    /// due changes nothing. What the controller will see at that tick is then
+    /// [`Self::current_reading`], [`Self::plant_state`] and [`Self::route_point`].
     ///
     /// Between events (a camera frame, a control tick, the end) the plant is stepped in one
     /// batch at `plant.dt`; the wheel targets are constant over a batch (zero-order hold).
-    pub fn next_row(&mut self) -> Result<Option<LogRow>, SimError> {
+    pub fn advance(&mut self) -> Result<bool, SimError> {
+        if self.due {
+            return Ok(true);
+        }
         while !self.finished() {
             let i = self.step;
-            let mut row = None;
-            // The clock read that ends the sensing starts the control of the same step (one
-            // read fewer a tick; what lies between, the reading's queueing, is control's).
-            let mut sensed = None;
             if i == tick_step(self.sense_k, self.sc.sensors.rate, self.dt) {
-                sensed = Some(self.sense()?);
+                // The clock read that ends the sensing starts the control of the same step
+                // (one read fewer a tick; what lies between, the reading's queueing, is
+                // control's).
+                self.sensed_at = Some(self.sense()?);
                 self.sense_k += 1;
             }
             if i == tick_step(self.ctrl_k, self.sc.controller.rate, self.dt) {
-                row = Some(self.control(sensed));
-                self.ctrl_k += 1;
+                let pose = self.plant.state().pose;
+                self.near = Some(self.tracker.update(&self.route, [pose.x, pose.y]));
+                self.due = true;
+                return Ok(true);
             }
-            let next = tick_step(self.sense_k, self.sc.sensors.rate, self.dt)
-                .min(tick_step(self.ctrl_k, self.sc.controller.rate, self.dt))
-                .min(self.total_steps);
-            if next > i {
-                let t0 = Instant::now();
-                let r = self.plant.step_many(self.dt, next - i);
-                self.times.physics += t0.elapsed().as_secs_f64();
-                self.step = next;
-                if let Err(e) = r {
-                    self.warnings.push(e.to_string());
-                    self.outcome = Outcome::Diverged;
-                } else {
-                    self.check_outcome();
-                }
-            } else {
-                // At the last step: nothing more to integrate.
-                self.step += 1;
-            }
-            if row.is_some() {
-                return Ok(row);
-            }
+            self.integrate();
         }
-        Ok(None)
+        Ok(false)
+    }
+
+    /// Advances one control tick and returns its log row, or `None` once the run has ended.
+    /// The tick's control is the scenario's controller with `wheels = None`; with
+    /// `wheels = Some([right, left])` (rad/s) that wheel command, limited to
+    /// `robot.max_wheel_speed` as a controller's is, replaces the controller for this tick
+    /// (the controller is not asked; `s` and its extra columns are empty in the row). The
+    /// command is held until the next tick, and the loop then stands after the tick, with
+    /// the next tick not yet reached (see [`Self::advance`]).
+    pub fn tick(&mut self, wheels: Option<[f64; 2]>) -> Result<Option<LogRow>, SimError> {
+        if !self.advance()? {
+            return Ok(None);
+        }
+        let sensed = self.sensed_at.take();
+        let row = self.control(sensed, wheels);
+        self.ctrl_k += 1;
+        self.due = false;
+        self.integrate();
+        Ok(Some(row))
+    }
+
+    /// Steps the plant to the next event (a camera frame, a control tick or the end), or past
+    /// the last step, and checks how the run stands.
+    fn integrate(&mut self) {
+        self.sensed_at = None;
+        let i = self.step;
+        let next = tick_step(self.sense_k, self.sc.sensors.rate, self.dt)
+            .min(tick_step(self.ctrl_k, self.sc.controller.rate, self.dt))
+            .min(self.total_steps);
+        if next > i {
+            let t0 = Instant::now();
+            let r = self.plant.step_many(self.dt, next - i);
+            self.times.physics += t0.elapsed().as_secs_f64();
+            self.step = next;
+            if let Err(e) = r {
+                self.warnings.push(e.to_string());
+                self.outcome = Outcome::Diverged;
+            } else {
+                self.check_outcome();
+            }
+        } else {
+            // At the last step: nothing more to integrate.
+            self.step += 1;
+        }
+    }
+
+    /// The route's nearest point to the robot at the control tick that is due (see
+    /// [`Self::advance`]) or, after it, at the last one; `None` before the first.
+    pub fn route_point(&self) -> Option<&crate::geometry::path::Nearest> {
+        self.near.as_ref()
+    }
+
+    /// Route distance travelled from the first control tick to the last one reached, m
+    /// (negative when going backwards; whole laps counted).
+    pub fn route_progress(&self) -> f64 {
+        self.tracker.progress()
     }
 
     /// Runs to the end, collecting every row (in memory: for tests and short runs).
@@ -399,9 +460,9 @@ impl Simulation {
         Ok(end)
     }
 
-    /// Runs the controller and returns the tick's log row; `start` is when the sensing of
-    /// this step ended, if it sensed.
-    fn control(&mut self, start: Option<Instant>) -> LogRow {
+    /// Runs the controller, or holds `wheels` (right, left, rad/s) in its place, and returns
+    /// the tick's log row; `start` is when the sensing of this step ended, if it sensed.
+    fn control(&mut self, start: Option<Instant>, wheels: Option<[f64; 2]>) -> LogRow {
         let t0 = start.unwrap_or_else(Instant::now);
         let reading = self
             .queue
@@ -410,18 +471,31 @@ impl Simulation {
             .expect("a reading precedes control");
         let e = reading.estimate.e;
         let (r, b) = (self.sc.robot.wheel_radius, self.sc.robot.half_track);
-        let st = self.plant.state();
-        let input = ControlInput {
-            t: self.time(),
-            dt: 1.0 / self.sc.controller.rate,
-            cameras: reading.features.as_deref(),
-            estimate: &reading.estimate,
-            encoders: st.encoder,
-            wheel_speed: st.wheel_speed,
-            gyro: Some(st.gyro),
+        // (v, w) of limited wheel speeds: eq (11) inverted.
+        let body = |cmd: &WheelCommand| {
+            [
+                r * (cmd.wheels[0] + cmd.wheels[1]) / 2.0,
+                r * (cmd.wheels[0] - cmd.wheels[1]) / (2.0 * b),
+            ]
         };
-        let (cmd, s, vw, ext) = match self.controller.tick(&input) {
-            Ok(out) => {
+        let ticked = match wheels {
+            Some(_) => Ok(None),
+            None => {
+                let st = self.plant.state();
+                let input = ControlInput {
+                    t: self.time(),
+                    dt: 1.0 / self.sc.controller.rate,
+                    cameras: reading.features.as_deref(),
+                    estimate: &reading.estimate,
+                    encoders: st.encoder,
+                    wheel_speed: st.wheel_speed,
+                    gyro: Some(st.gyro),
+                };
+                self.controller.tick(&input).map(Some)
+            }
+        };
+        let (cmd, s, vw, ext) = match ticked {
+            Ok(Some(out)) => {
                 let cmd = limit_wheels(
                     command_wheels(&out.command, r, b),
                     self.sc.robot.max_wheel_speed,
@@ -430,15 +504,17 @@ impl Simulation {
                 // eq (11) inverted on the limited wheel speeds.
                 let vw = match out.command {
                     crate::control::Command::Body { v, w } => [v, w],
-                    crate::control::Command::Wheels { .. } => [
-                        r * (cmd.wheels[0] + cmd.wheels[1]) / 2.0,
-                        r * (cmd.wheels[0] - cmd.wheels[1]) / (2.0 * b),
-                    ],
+                    crate::control::Command::Wheels { .. } => body(&cmd),
                 };
                 let results = self.sensing.pixy_calls(&out.pixy);
                 self.controller.pixy_results(&results);
                 let ext = self.ext_values(&out.log);
                 (cmd, out.s.unwrap_or([f64::NAN; 3]), vw, ext)
+            }
+            Ok(None) => {
+                let cmd = limit_wheels(wheels.unwrap_or([0.0, 0.0]), self.sc.robot.max_wheel_speed);
+                let n = self.ext_columns().len();
+                (cmd, [f64::NAN; 3], body(&cmd), vec![f64::NAN; n])
             }
             Err(f) => {
                 self.warnings.push(format!(
@@ -472,7 +548,11 @@ impl Simulation {
             self.path_length += (pose.x - x0).hypot(pose.y - y0);
         }
         self.last_position = Some([pose.x, pose.y]);
-        let near = self.tracker.update(&self.route, [pose.x, pose.y]);
+        // Found when the tick became due (`advance`), from the same pose.
+        let near = match self.near {
+            Some(n) => n,
+            None => self.tracker.update(&self.route, [pose.x, pose.y]),
+        };
         let (e_true, _) = match self.sc.track.shape {
             crate::config::TrackShape::Circle => {
                 true_errors(&pose, self.sc.track.center, self.sc.track.radius)
