@@ -283,7 +283,10 @@ impl PyScenario {
 struct Obs {
     t: f64,
     pose: [f64; 3],
-    reading: Option<Reading>,
+    /// The estimate the next control uses: errors, mode, validity bits.
+    estimate: Option<([f64; 3], &'static str, u8)>,
+    /// Per camera its main vector (x0, y0, x1, y1 in the grid), if any.
+    main: [Option<[u8; 4]>; 3],
     encoder: [i64; 2],
     wheel_speed: [f64; 2],
     gyro: f64,
@@ -296,14 +299,7 @@ struct Obs {
     status: &'static str,
 }
 
-/// What an observation leaves out: the per-camera features (the costliest part).
-#[derive(Clone, Copy, PartialEq)]
-enum Detail {
-    Full,
-    NoFeatures,
-}
-
-fn observe(sim: &LibSimulation, running: bool, detail: Detail) -> Obs {
+fn observe(sim: &LibSimulation, running: bool) -> Obs {
     let st = sim.plant_state();
     let route = sim.route_point().map_or([f64::NAN; 4], |n| {
         [
@@ -313,17 +309,24 @@ fn observe(sim: &LibSimulation, running: bool, detail: Detail) -> Obs {
             n.curvature,
         ]
     });
-    let reading = sim.current_reading().map(|r| {
-        let mut r = r.clone();
-        if detail == Detail::NoFeatures {
-            r.features = None;
-        }
-        r
+    let reading: Option<&Reading> = sim.current_reading();
+    let feats = reading.and_then(|r| r.features.as_deref());
+    let main = std::array::from_fn(|i| {
+        feats
+            .and_then(|f| f[i].main.as_ref())
+            .map(|v| [v.x0, v.y0, v.x1, v.y1])
     });
     Obs {
         t: sim.time().min(sim.scenario().duration),
         pose: [st.pose.x, st.pose.y, st.pose.theta],
-        reading,
+        estimate: reading.map(|r| {
+            (
+                r.estimate.e,
+                r.estimate.mode.as_str(),
+                r.estimate.sensors_valid,
+            )
+        }),
+        main,
         encoder: st.encoder,
         wheel_speed: st.wheel_speed,
         gyro: st.gyro,
@@ -335,34 +338,99 @@ fn observe(sim: &LibSimulation, running: bool, detail: Detail) -> Obs {
     }
 }
 
-/// The features of one camera as `pixytrack extract --json` prints them.
-fn features_py<'py>(py: Python<'py>, f: &Features) -> PyResult<Bound<'py, PyAny>> {
-    pythonize::pythonize(py, f)
-        .map_err(|e| PyRuntimeError::new_err(format!("converting features: {e}")))
+/// The features of one camera as `pixytrack extract --json` prints them (the same keys and
+/// values as their serde form; `features_match_their_json` in the tests holds them equal),
+/// built by hand with interned keys: a generic serde conversion costs several times more per
+/// step.
+fn features_py<'py>(py: Python<'py>, f: &Features) -> PyResult<Bound<'py, PyDict>> {
+    use pyo3::intern;
+    let vector = |v: &pixytrack::vision::Vector| -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item(intern!(py, "x0"), v.x0)?;
+        d.set_item(intern!(py, "y0"), v.y0)?;
+        d.set_item(intern!(py, "x1"), v.x1)?;
+        d.set_item(intern!(py, "y1"), v.y1)?;
+        d.set_item(intern!(py, "index"), v.index)?;
+        d.set_item(intern!(py, "flags"), v.flags)?;
+        Ok(d)
+    };
+    let intersection = |x: &pixytrack::vision::Intersection| -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item(intern!(py, "x"), x.x)?;
+        d.set_item(intern!(py, "y"), x.y)?;
+        d.set_item(intern!(py, "n"), x.n)?;
+        let branches = PyList::empty(py);
+        for b in &x.branches {
+            let bd = PyDict::new(py);
+            bd.set_item(intern!(py, "index"), b.index)?;
+            bd.set_item(intern!(py, "angle"), b.angle)?;
+            branches.append(bd)?;
+        }
+        d.set_item(intern!(py, "branches"), branches)?;
+        Ok(d)
+    };
+    let d = PyDict::new(py);
+    d.set_item(intern!(py, "timestamp_ms"), f.timestamp_ms)?;
+    d.set_item(
+        intern!(py, "main"),
+        f.main.as_ref().map(vector).transpose()?,
+    )?;
+    let vectors = PyList::empty(py);
+    for v in &f.vectors {
+        vectors.append(vector(v)?)?;
+    }
+    d.set_item(intern!(py, "vectors"), vectors)?;
+    let inters = PyList::empty(py);
+    for x in &f.intersections {
+        inters.append(intersection(x)?)?;
+    }
+    d.set_item(intern!(py, "intersections"), inters)?;
+    d.set_item(
+        intern!(py, "main_intersection"),
+        f.main_intersection.as_ref().map(intersection).transpose()?,
+    )?;
+    let codes = PyList::empty(py);
+    for c in &f.barcodes {
+        let cd = PyDict::new(py);
+        cd.set_item(intern!(py, "x"), c.x)?;
+        cd.set_item(intern!(py, "y"), c.y)?;
+        cd.set_item(intern!(py, "flags"), c.flags)?;
+        cd.set_item(intern!(py, "code"), c.code)?;
+        codes.append(cd)?;
+    }
+    d.set_item(intern!(py, "barcodes"), codes)?;
+    Ok(d)
+}
+
+/// The observation dict of `sim` now (its features read in place, not copied).
+fn obs_dict<'py>(py: Python<'py>, st: &State) -> PyResult<Bound<'py, PyDict>> {
+    let feats = st.sim.current_reading().and_then(|r| r.features.as_deref());
+    observe(&st.sim, st.running).to_dict(py, feats)
 }
 
 impl Obs {
-    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    fn to_dict<'py>(
+        &self,
+        py: Python<'py>,
+        features: Option<&[Features; 3]>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        use pyo3::intern;
         let d = PyDict::new(py);
-        d.set_item("t", self.t)?;
-        d.set_item("x", self.pose[0])?;
-        d.set_item("y", self.pose[1])?;
-        d.set_item("theta", self.pose[2])?;
+        d.set_item(intern!(py, "t"), self.t)?;
+        d.set_item(intern!(py, "x"), self.pose[0])?;
+        d.set_item(intern!(py, "y"), self.pose[1])?;
+        d.set_item(intern!(py, "theta"), self.pose[2])?;
         let nan = f64::NAN;
-        let (e, mode, valid) = match &self.reading {
-            Some(r) => (
-                r.estimate.e,
-                Some(r.estimate.mode.as_str()),
-                r.estimate.sensors_valid,
-            ),
+        let (e, mode, valid) = match self.estimate {
+            Some((e, mode, valid)) => (e, Some(mode), valid),
             None => ([nan; 3], None, 0),
         };
-        d.set_item("e1", e[0])?;
-        d.set_item("e2", e[1])?;
-        d.set_item("e3", e[2])?;
-        d.set_item("mode", mode)?;
-        d.set_item("sensors_valid", valid)?;
-        let cams = match self.reading.as_ref().and_then(|r| r.features.as_deref()) {
+        d.set_item(intern!(py, "e1"), e[0])?;
+        d.set_item(intern!(py, "e2"), e[1])?;
+        d.set_item(intern!(py, "e3"), e[2])?;
+        d.set_item(intern!(py, "mode"), mode)?;
+        d.set_item(intern!(py, "sensors_valid"), valid)?;
+        let cams = match features {
             Some(f) => Some(PyList::new(
                 py,
                 f.iter()
@@ -371,21 +439,21 @@ impl Obs {
             )?),
             None => None,
         };
-        d.set_item("cameras", cams)?;
-        d.set_item("enc_left", self.encoder[1])?;
-        d.set_item("enc_right", self.encoder[0])?;
-        d.set_item("w_left_meas", self.wheel_speed[1])?;
-        d.set_item("w_right_meas", self.wheel_speed[0])?;
-        d.set_item("gyro", self.gyro)?;
-        d.set_item("x_odo", self.odometry[0])?;
-        d.set_item("y_odo", self.odometry[1])?;
-        d.set_item("theta_odo", self.odometry[2])?;
-        d.set_item("s", self.route[0])?;
-        d.set_item("cross_track", self.route[1])?;
-        d.set_item("heading_error", self.route[2])?;
-        d.set_item("curvature", self.route[3])?;
-        d.set_item("progress", self.progress)?;
-        d.set_item("outcome", self.outcome)?;
+        d.set_item(intern!(py, "cameras"), cams)?;
+        d.set_item(intern!(py, "enc_left"), self.encoder[1])?;
+        d.set_item(intern!(py, "enc_right"), self.encoder[0])?;
+        d.set_item(intern!(py, "w_left_meas"), self.wheel_speed[1])?;
+        d.set_item(intern!(py, "w_right_meas"), self.wheel_speed[0])?;
+        d.set_item(intern!(py, "gyro"), self.gyro)?;
+        d.set_item(intern!(py, "x_odo"), self.odometry[0])?;
+        d.set_item(intern!(py, "y_odo"), self.odometry[1])?;
+        d.set_item(intern!(py, "theta_odo"), self.odometry[2])?;
+        d.set_item(intern!(py, "s"), self.route[0])?;
+        d.set_item(intern!(py, "cross_track"), self.route[1])?;
+        d.set_item(intern!(py, "heading_error"), self.route[2])?;
+        d.set_item(intern!(py, "curvature"), self.route[3])?;
+        d.set_item(intern!(py, "progress"), self.progress)?;
+        d.set_item(intern!(py, "outcome"), self.outcome)?;
         Ok(d)
     }
 }
@@ -481,15 +549,10 @@ impl PySimulation {
         sc
     }
 
-    /// Advances one control tick without the GIL and returns what the next tick shows, and
-    /// the finished tick's log row.
-    fn step_inner(
-        &self,
-        py: Python<'_>,
-        wheels: Option<[f64; 2]>,
-        detail: Detail,
-    ) -> PyResult<(Obs, pixytrack::output::log::LogRow)> {
-        let r: Result<(Obs, pixytrack::output::log::LogRow), PyErr> = py.detach(|| {
+    /// Advances one control tick without the GIL and returns what the next tick shows (the
+    /// finished tick's log row is kept as `last_row`).
+    fn step_inner(&self, py: Python<'_>, wheels: Option<[f64; 2]>) -> PyResult<Obs> {
+        py.detach(|| {
             let mut guard = self
                 .state
                 .lock()
@@ -513,10 +576,9 @@ impl PySimulation {
             if !st.running {
                 st.sim.finish_controller();
             }
-            st.last_row = Some(row.clone());
-            Ok((observe(&st.sim, st.running, detail), row))
-        });
-        r
+            st.last_row = Some(row);
+            Ok(observe(&st.sim, st.running))
+        })
     }
 }
 
@@ -555,9 +617,20 @@ impl PySimulation {
             }
         }
         let st = py.detach(|| start(&sc)).map_err(|e| runtime_error(&e))?;
-        let obs = observe(&st.sim, st.running, Detail::Full);
+        let obs = obs_dict(py, &st);
         *self.lock()? = Some(st);
-        obs.to_dict(py)
+        obs
+    }
+
+    /// The features of the current tick as JSON, as `pixytrack extract --json` prints each
+    /// camera's (a list of three; for the tests).
+    fn _features_json(&self) -> PyResult<String> {
+        let g = self.lock()?;
+        let st = g
+            .as_ref()
+            .ok_or_else(|| PyRuntimeError::new_err("the simulation was not started"))?;
+        let f = st.sim.current_reading().and_then(|r| r.features.as_deref());
+        serde_json::to_string(&f).map_err(|e| PyRuntimeError::new_err(e.to_string()))
     }
 
     /// The observation at the current control tick (before its control).
@@ -566,22 +639,31 @@ impl PySimulation {
         let st = g
             .as_ref()
             .ok_or_else(|| PyRuntimeError::new_err("the simulation was not started"))?;
-        observe(&st.sim, st.running, Detail::Full).to_dict(py)
+        obs_dict(py, st)
     }
 
     /// Advances one control tick (1 / `controller.rate` s) and returns the next tick's
     /// observation: with `wheels=(w_left, w_right)` (rad/s, limited to
     /// `robot.max_wheel_speed`) held over the tick, or with the scenario's own controller
-    /// when `wheels` is None. The GIL is released while the simulation steps.
-    #[pyo3(signature = (wheels=None))]
+    /// when `wheels` is None. The GIL is released while the simulation steps. With
+    /// `observe=False` it returns None (the cheapest step: `observe()` gives the dict later).
+    #[pyo3(signature = (wheels=None, observe=true))]
     fn step<'py>(
         &self,
         py: Python<'py>,
         wheels: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<Bound<'py, PyDict>> {
+        observe: bool,
+    ) -> PyResult<Option<Bound<'py, PyDict>>> {
         let w = wheels.map(wheels_arg).transpose()?;
-        let (obs, _) = self.step_inner(py, w, Detail::Full)?;
-        obs.to_dict(py)
+        self.step_inner(py, w)?;
+        if !observe {
+            return Ok(None);
+        }
+        let g = self.lock()?;
+        let st = g
+            .as_ref()
+            .ok_or_else(|| PyRuntimeError::new_err("the simulation was not started"))?;
+        obs_dict(py, st).map(Some)
     }
 
     /// As `step`, and returns the finished tick's row of `log.csv` as a dict of column name to
@@ -594,9 +676,16 @@ impl PySimulation {
         wheels: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
         let w = wheels.map(wheels_arg).transpose()?;
-        let (obs, row) = self.step_inner(py, w, Detail::Full)?;
-        let names = self.ext_names()?;
-        Ok((obs.to_dict(py)?, row_dict(py, &row, &names)?))
+        self.step_inner(py, w)?;
+        let g = self.lock()?;
+        let st = g
+            .as_ref()
+            .ok_or_else(|| PyRuntimeError::new_err("the simulation was not started"))?;
+        let row = st
+            .last_row
+            .as_ref()
+            .ok_or_else(|| PyRuntimeError::new_err("no tick has run"))?;
+        Ok((obs_dict(py, st)?, row_dict(py, row, st.sim.ext_columns())?))
     }
 
     /// The Gymnasium environment's step: `(obs_kind_array, progress, cross_track, t,
@@ -609,12 +698,7 @@ impl PySimulation {
         kind: u8,
     ) -> PyResult<EnvStep<'py>> {
         let w = wheels.map(wheels_arg).transpose()?;
-        let detail = if kind == 0 {
-            Detail::Full
-        } else {
-            Detail::NoFeatures
-        };
-        let (obs, _) = self.step_inner(py, w, detail)?;
+        let obs = self.step_inner(py, w)?;
         let arr = env_array(py, &obs, kind)?;
         Ok((
             arr,
@@ -633,7 +717,7 @@ impl PySimulation {
         let st = g
             .as_ref()
             .ok_or_else(|| PyRuntimeError::new_err("the simulation was not started"))?;
-        let obs = observe(&st.sim, st.running, Detail::Full);
+        let obs = observe(&st.sim, st.running);
         drop(g);
         env_array(py, &obs, kind)
     }
@@ -774,15 +858,6 @@ impl PySimulation {
     }
 }
 
-impl PySimulation {
-    fn ext_names(&self) -> PyResult<Vec<String>> {
-        Ok(self
-            .lock()?
-            .as_ref()
-            .map_or_else(Vec::new, |s| s.sim.ext_columns().to_vec()))
-    }
-}
-
 /// `log.csv`'s columns with the controller's extra columns `ext_<name>`.
 fn log_columns(ext: &[String]) -> Vec<String> {
     let mut c = pixytrack::output::log::columns();
@@ -835,26 +910,21 @@ fn env_array<'py>(py: Python<'py>, obs: &Obs, kind: u8) -> PyResult<Bound<'py, P
             let gx = (pixytrack::pixy2::GRID_WIDTH - 1) as f32;
             let gy = (pixytrack::pixy2::GRID_HEIGHT - 1) as f32;
             let mut a = [[0.0f32; 5]; 3];
-            if let Some(f) = obs.reading.as_ref().and_then(|r| r.features.as_deref()) {
-                for (i, cam) in f.iter().enumerate() {
-                    if let Some(v) = &cam.main {
-                        a[i] = [
-                            1.0,
-                            (f32::from(v.x0) / gx).min(1.0),
-                            (f32::from(v.y0) / gy).min(1.0),
-                            (f32::from(v.x1) / gx).min(1.0),
-                            (f32::from(v.y1) / gy).min(1.0),
-                        ];
-                    }
+            for (row, m) in a.iter_mut().zip(&obs.main) {
+                if let Some([x0, y0, x1, y1]) = *m {
+                    *row = [
+                        1.0,
+                        (f32::from(x0) / gx).min(1.0),
+                        (f32::from(y0) / gy).min(1.0),
+                        (f32::from(x1) / gx).min(1.0),
+                        (f32::from(y1) / gy).min(1.0),
+                    ];
                 }
             }
             Ok(f32_bytes(py, a.as_flattened()))
         }
         1 => {
-            let (e, valid) = obs
-                .reading
-                .as_ref()
-                .map_or(([0.0; 3], 0), |r| (r.estimate.e, r.estimate.sensors_valid));
+            let (e, valid) = obs.estimate.map_or(([0.0; 3], 0), |(e, _, v)| (e, v));
             let v = [
                 e[0],
                 e[1],

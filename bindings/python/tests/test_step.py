@@ -177,3 +177,25 @@ def test_a_simulation_steps_from_several_threads_one_at_a_time():
     for th in threads:
         th.join()
     assert sim.t == 1.334 and not errors  # tick 80 falls on physics step 1334
+
+
+def test_features_match_their_json():
+    # Intersections and barcodes too: a path scenario with both, on camera sensing is slow;
+    # the ideal features of geometric sensing cover main and vectors, and the dict must be
+    # the serde form of the same features whatever they hold.
+    import json
+
+    sc = pixytrack.Scenario.load("paper-fig5", set=dict(FAST, duration=1))
+    sim = pixytrack.Simulation(sc)
+    for _ in range(10):
+        obs = sim.step()
+        assert obs["cameras"] == json.loads(sim._features_json())
+
+
+def test_step_without_an_observation():
+    sc = pixytrack.Scenario.load("paper-fig5", set=dict(FAST, duration=1))
+    a, b = pixytrack.Simulation(sc), pixytrack.Simulation(sc)
+    for _ in range(5):
+        assert a.step(wheels=(5.0, 6.0), observe=False) is None
+        b.step(wheels=(5.0, 6.0))
+    assert a.observe() == b.observe()

@@ -1,0 +1,70 @@
+"""Camera images: the views a simulation holds are the frames `pixytrack render` writes."""
+
+import numpy as np
+
+import pixytrack
+from conftest import gpu_or_skip, read_png, set_args
+
+IDEAL = {"plant.model": "kinematic", "sensors.camera.model": "ideal", "duration": 1}
+
+
+def test_images_equal_the_cli_render_at_the_start(cli, tmp_path):
+    gpu_or_skip()
+    sim = pixytrack.Simulation(pixytrack.Scenario.load("paper-fig5", set=IDEAL))
+    views = sim.images()
+    assert views.shape == (3, 208, 316, 3) and views.dtype == np.uint8
+    assert views.flags.writeable
+    cli("render", "paper-fig5", "--at", 0, *set_args(IDEAL), "--out", tmp_path)
+    for i in range(3):
+        png = read_png(tmp_path / f"pixy{i + 1}.png")
+        assert png.shape[:2] == (208, 316)
+        assert np.array_equal(views[i], png[..., :3]), f"camera {i + 1}"
+
+
+def test_working_images_are_what_the_line_program_reads():
+    gpu_or_skip()
+    sim = pixytrack.Simulation(pixytrack.Scenario.load("paper-fig5", set=IDEAL))
+    sim.step()
+    work = sim.images(working=True)
+    assert work.shape == (3, 104, 636) and work.dtype == np.uint8
+    video = sim.images()
+    # The ideal camera's working image is its video view read as the grabber reads the
+    # sensor: row r from the greens of video row 2r, column c of sensor column c (video
+    # column c // 2).
+    green = video[:, ::2, :, 1]
+    assert np.array_equal(work[:, :, :632], np.repeat(green, 2, axis=2))
+
+
+def test_a_simulation_renders_its_video_frame():
+    gpu_or_skip()
+    sim = pixytrack.Simulation(pixytrack.Scenario.load("paper-fig5", set=IDEAL))
+    before = sim.render()
+    sim.step()
+    after = sim.render()
+    assert before.dtype == np.uint8 and before.shape == after.shape and before.shape[2] == 3
+    assert before.shape[0] > 208 and not np.array_equal(before, after)
+
+
+def test_camera_features_with_intersections_and_barcodes_match_their_json():
+    import json
+
+    from conftest import REPO
+
+    gpu_or_skip()
+    sc = pixytrack.Scenario.load(
+        REPO / "assets/scenarios/tracks/demo-fork.toml",
+        set={"plant.model": "kinematic", "sensors.camera.model": "ideal"},
+    )
+    sim = pixytrack.Simulation(sc)
+    seen = set()
+    for _ in range(520):
+        obs = sim.step()
+        cams = obs["cameras"]
+        if any(c["intersections"] for c in cams):
+            seen.add("intersections")
+        if any(c["barcodes"] for c in cams):
+            seen.add("barcodes")
+        assert cams == json.loads(sim._features_json())
+        if len(seen) == 2:
+            break
+    assert seen == {"intersections", "barcodes"}
