@@ -715,6 +715,43 @@ mod tests {
     }
 
     #[test]
+    fn held_wheel_commands_reproduce_the_controllers_run() {
+        let sc = Scenario {
+            duration: 1.0,
+            plant: crate::config::PlantConfig {
+                model: crate::config::PlantModel::Kinematic,
+                ..Default::default()
+            },
+            sensors: crate::config::Sensors {
+                model: crate::config::SensorModel::Geometric,
+                ..Default::default()
+            },
+            ..Scenario::default()
+        };
+        let rows = Simulation::new(&sc, AdapterPreference::Auto)
+            .unwrap()
+            .run_to_end()
+            .unwrap();
+        let mut sim = Simulation::new(&sc, AdapterPreference::Auto).unwrap();
+        // `advance` stops at a due tick and is idempotent there.
+        assert!(sim.advance().unwrap());
+        assert!(sim.advance().unwrap());
+        assert_eq!(sim.time(), 0.0);
+        for (k, r) in rows.iter().enumerate() {
+            let mine = sim.tick(Some(r.w_cmd)).unwrap().unwrap();
+            assert_eq!(
+                (mine.t, mine.x, mine.y, mine.theta),
+                (r.t, r.x, r.y, r.theta),
+                "{k}"
+            );
+            assert_eq!(mine.w_cmd, r.w_cmd);
+            assert!(mine.s.iter().all(|s| s.is_nan()));
+        }
+        assert!(sim.tick(None).unwrap().is_none());
+        assert!(!sim.advance().unwrap());
+    }
+
+    #[test]
     fn one_row_per_control_tick() {
         let sc = Scenario {
             duration: 1.0,

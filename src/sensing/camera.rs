@@ -56,6 +56,8 @@ pub struct CameraSensing {
     times: [f64; 4],
     camera: CameraParams,
     calibration: Calibration,
+    /// The working image each camera's line program read at the last frame.
+    working: [Option<WorkingImage>; 3],
 }
 
 /// The last frame: made with the exposure, or made on the first [`Sensing::camera_frame`]
@@ -111,6 +113,7 @@ impl CameraSensing {
             times: [0.0; 4],
             camera: sc.sensors.camera.effective(),
             calibration: sc.estimator.calibration,
+            working: [None, None, None],
         }
     }
 
@@ -213,7 +216,13 @@ impl Sensing for CameraSensing {
         });
         let crate::scene::WorkingFrame { working, full } = frame;
         let mut working = working.map(|w| w.map(Some));
-        for (i, (f, ex)) in features.iter_mut().zip(&mut self.extractors).enumerate() {
+        for (i, ((f, ex), kept)) in features
+            .iter_mut()
+            .zip(&mut self.extractors)
+            .zip(&mut self.working)
+            .enumerate()
+        {
+            *kept = None;
             if self.faults.dead(i, t) {
                 continue;
             }
@@ -227,6 +236,7 @@ impl Sensing for CameraSensing {
                 (None, FullFrame::Deferred(_)) => continue,
             };
             *f = ex.frame(&wi, ms).clone();
+            *kept = Some(wi);
         }
         let t2 = Instant::now();
         let (rig, cam, cal) = (&self.rig, &self.camera, self.calibration);
@@ -310,5 +320,9 @@ impl Sensing for CameraSensing {
 
     fn scene(&self) -> Option<SharedScene> {
         Some(self.scene.clone())
+    }
+
+    fn working_image(&self, i: usize) -> Option<&WorkingImage> {
+        self.working.get(i)?.as_ref()
     }
 }

@@ -78,6 +78,12 @@ pub trait Sensing: Send {
     fn camera_frame(&self) -> Option<&CameraFrame> {
         None
     }
+    /// The 636 x 104 working image camera `i` (0..3) read at the last frame, for models that
+    /// render; `None` for a dead camera or before the first frame.
+    fn working_image(&self, i: usize) -> Option<&crate::vision::WorkingImage> {
+        let _ = i;
+        None
+    }
     /// The rendered scene, for models that render (shared with the video).
     fn scene(&self) -> Option<crate::scene::SharedScene> {
         None

@@ -733,39 +733,30 @@ impl PySimulation {
         let st = g
             .as_ref()
             .ok_or_else(|| PyRuntimeError::new_err("the simulation was not started"))?;
-        let Some(frame) = st.sim.sensing().camera_frame() else {
-            return Err(PyValueError::new_err(format!(
+        let no_images = || {
+            PyValueError::new_err(format!(
                 "images: the scenario's sensors.model is {:?}: only \"camera\" renders images",
                 format!("{:?}", st.sim.scenario().sensors.model).to_lowercase()
-            )));
+            ))
         };
+        if st.sim.scenario().sensors.model != pixytrack::config::SensorModel::Camera {
+            return Err(no_images());
+        }
         if working {
-            let stock = [
-                pixytrack::vision::SENSOR_WIDTH,
-                pixytrack::vision::SENSOR_HEIGHT,
-            ];
+            // What each line program read (all zero for a dead camera), kept by the sensing.
             let (h, w) = (pixytrack::pixy2::WORK_HEIGHT, pixytrack::pixy2::WORK_WIDTH);
-            let mut data = Vec::with_capacity(3 * h * w);
-            for i in 0..3 {
-                let img = match &frame.raw {
-                    Some(raw) if frame.raw_size == stock => {
-                        pixytrack::vision::WorkingImage::from_bayer(stock[0], stock[1], &raw[i])
-                    }
-                    _ => {
-                        let v = &frame.images[i];
-                        pixytrack::vision::WorkingImage::from_rgba(
-                            v.width(),
-                            v.height(),
-                            v.as_raw(),
-                        )
-                    }
+            let mut data = vec![0u8; 3 * h * w];
+            for (i, out) in data.chunks_exact_mut(h * w).enumerate() {
+                if let Some(img) = st.sim.sensing().working_image(i) {
+                    out.copy_from_slice(img.pixels());
                 }
-                .map_err(|e| runtime_error(&e))?;
-                data.extend_from_slice(img.pixels());
             }
             drop(g);
             return Ok((PyByteArray::new(py, &data).into_any(), vec![3, h, w]));
         }
+        // The video views are made from the exposure on this first call (runs that keep no
+        // frames never make them).
+        let frame = st.sim.sensing().camera_frame().ok_or_else(no_images)?;
         let (w, h) = frame.images[0].dimensions();
         let (w, h) = (w as usize, h as usize);
         let mut data = Vec::with_capacity(3 * h * w * 3);

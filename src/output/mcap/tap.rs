@@ -72,6 +72,10 @@ impl Sensing for FrameTap {
         self.inner.camera_frame()
     }
 
+    fn working_image(&self, i: usize) -> Option<&crate::vision::WorkingImage> {
+        self.inner.working_image(i)
+    }
+
     fn scene(&self) -> Option<SharedScene> {
         self.inner.scene()
     }

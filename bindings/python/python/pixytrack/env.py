@@ -31,6 +31,7 @@ set={...})`` (after ``import pixytrack``, which registers it).
 
 from __future__ import annotations
 
+import math
 from typing import Any, Optional
 
 import gymnasium as gym
@@ -123,15 +124,19 @@ class LineFollowEnv(gym.Env):
     def step(self, action):
         if self._sim is None:
             raise RuntimeError("step() before reset()")
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (2,):
-            raise ValueError(f"action: expected shape (2,), got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action: must be finite, got {a.tolist()}")
-        a = np.clip(a, -1.0, 1.0) * self._max_wheel
-        arr, progress, cross_track, t, status, running = self._sim._step_env(
-            (float(a[0]), float(a[1])), self._kind
-        )
+        # Two floats by hand: numpy's checks and clip cost more than the step itself here.
+        try:
+            n = len(action)
+            left, right = (float(action[0]), float(action[1])) if n == 2 else (0.0, 0.0)
+        except (TypeError, ValueError, IndexError):
+            n = -1
+        if n != 2 or getattr(action, "ndim", 1) != 1:
+            raise ValueError(f"action: expected shape (2,), got {np.shape(action)}")
+        if not (math.isfinite(left) and math.isfinite(right)):
+            raise ValueError(f"action: must be finite, got {[left, right]}")
+        m = self._max_wheel
+        wheels = (min(max(left, -1.0), 1.0) * m, min(max(right, -1.0), 1.0) * m)
+        arr, progress, cross_track, t, status, running = self._sim._step_env(wheels, self._kind)
         obs = self._obs(arr)
         reward = (progress - self._progress) - self.cross_track_weight * abs(
             cross_track
