@@ -10,7 +10,8 @@ run never ends early), it times, each best of --repeat runs of --ticks control t
 - the ``features`` Gymnasium environment's ``env.step`` (steps per second);
 
 and prints the overhead of each over the tick, in microseconds. ``--images`` adds the
-``images`` environment on camera sensing against ``pixytrack bench`` there.
+``images`` environment on camera sensing against the simulation's step there (and
+``pixytrack bench``).
 """
 
 import argparse
@@ -107,12 +108,17 @@ def main():
     print(f"  {'features env.step':<38} {1 / fps * us:7.2f} us"
           f"  ({fps:,.0f} steps/s){extra}")
     if a.images:
-        cam = {"plant.model": "kinematic", "duration": 2.0}
-        lib = cli_tick(a.cli, cam, 1)
-        fps = env_steps_per_s(cam, "images", 100, 1)
-        print(f"camera sensing (paper-fig5, kinematic plant): pixytrack bench "
-              f"{(lib or float('nan')) * 1e3:.2f} ms a tick, images env.step {1e3 / fps:.2f} ms")
-
+        cam = {"plant.model": "kinematic", "duration": 10.0}
+        lib = cli_tick(a.cli, dict(cam, duration=2.0), 1)
+        sc = pixytrack.Scenario.load("paper-fig5", set=cam)
+        bare = best(lambda: per_tick(sc, 60, lambda s: s.step(observe=False)), 2)
+        fps = env_steps_per_s(cam, "images", 60, 2)
+        print("camera sensing (paper-fig5, pixy2 camera, kinematic plant), a tick:")
+        if lib is not None:
+            print(f"  pixytrack bench (2 s run, set-up included) {lib * 1e3:7.2f} ms")
+        print(f"  Simulation.step(observe=False)             {bare * 1e3:7.2f} ms")
+        print(f"  images env.step                            {1e3 / fps:7.2f} ms"
+              f"  ({(1 / fps / bare - 1) * 100:+.1f} %)")
 
 if __name__ == "__main__":
     main()
