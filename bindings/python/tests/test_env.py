@@ -18,6 +18,7 @@ def make(observation="features", **kw):
 
 @pytest.mark.parametrize("observation", ["features", "state"])
 def test_check_env(observation):
+    gpu_or_skip()  # the rgb_array frame renders the overview
     env = make(observation, render_mode="rgb_array")
     check_env(env.unwrapped, skip_render_check=False)
     obs, _ = env.reset(seed=0)
@@ -115,6 +116,7 @@ def test_async_vector_env_steps_four_environments():
 
 
 def test_render_rgb_array():
+    gpu_or_skip()
     env = make(render_mode="rgb_array")
     env.reset(seed=0)
     env.step(np.array([0.3, 0.3]))
