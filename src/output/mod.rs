@@ -45,6 +45,30 @@ pub enum OutputError {
         /// What the other run wrote into the lock file (process id, start time, command).
         holder: String,
     },
+    /// A symbolic link where a run writes or locks a file or folder inside its output folder
+    /// (it would make the run write outside the folder): refused, never followed.
+    #[error(
+        "{path} is a symbolic link where the run writes; a run does not follow links inside \
+         its output folder: remove the link or choose another output folder"
+    )]
+    Link {
+        /// The link.
+        path: String,
+    },
+    /// Something of the wrong kind where a run writes (a folder where its file goes, a file
+    /// where its folder goes); refused before any earlier file is replaced.
+    #[error(
+        "{path} is {found} where the run writes {wanted}; remove it or choose another output \
+         folder (the earlier run's files are left as they were)"
+    )]
+    InTheWay {
+        /// The path.
+        path: String,
+        /// What is there (`a folder`, `a file`).
+        found: &'static str,
+        /// What the run needs there.
+        wanted: &'static str,
+    },
 }
 
 impl OutputError {

@@ -119,6 +119,122 @@ fn a_failed_rerun_keeps_the_previous_results() {
     assert_eq!(log.lines().count(), 1 + r.summary.ticks);
 }
 
+/// The bytes of `files` under `dir`.
+fn read_all(dir: &std::path::Path, files: &[&str]) -> Vec<Vec<u8>> {
+    files
+        .iter()
+        .map(|f| std::fs::read(dir.join(f)).unwrap_or_else(|e| panic!("{f}: {e}")))
+        .collect()
+}
+
+/// A link planted inside the output folder where a run locks or writes (the lock file,
+/// `plots/`) is refused, naming it; nothing is written through it, and the earlier run's
+/// files stay as they were.
+#[cfg(unix)]
+#[test]
+fn a_planted_link_in_the_output_folder_is_never_followed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let elsewhere = tmp.path().join("elsewhere");
+    std::fs::create_dir(&elsewhere).unwrap();
+    let opts = RunOptions {
+        out_dir: Some(out.clone()),
+        plots: true,
+        ..RunOptions::in_memory()
+    };
+    let sc = kinematic_truth(1.0);
+    let files = ["log.csv", "summary.json", "plots/errors.png"];
+    for link in [pixytrack::output::folder::LOCK_FILE, "plots"] {
+        run(&sc, &opts, |_| {}).unwrap();
+        let at = out.join(link);
+        // The target: a file of the user's for the lock, a folder with a file for plots.
+        let (target, victim) = if link == "plots" {
+            std::fs::rename(&at, elsewhere.join("old-plots")).unwrap();
+            let t = elsewhere.join("plots");
+            std::fs::create_dir_all(&t).unwrap();
+            std::fs::write(t.join("errors.png"), "precious").unwrap();
+            (t.clone(), t.join("errors.png"))
+        } else {
+            std::fs::remove_file(&at).unwrap();
+            let t = elsewhere.join("notes.txt");
+            std::fs::write(&t, "precious").unwrap();
+            (t.clone(), t)
+        };
+        std::os::unix::fs::symlink(&target, &at).unwrap();
+        let before = if link == "plots" {
+            read_all(&out, &files[..2])
+        } else {
+            read_all(&out, &files)
+        };
+        let e = run(&sc, &opts, |_| {}).unwrap_err().to_string();
+        assert!(
+            e.contains(&at.display().to_string()) && e.contains("link"),
+            "{link}: {e}"
+        );
+        assert_eq!(
+            std::fs::read_to_string(&victim).unwrap(),
+            "precious",
+            "{link}"
+        );
+        if link == "plots" {
+            assert_eq!(std::fs::read_dir(&target).unwrap().count(), 1, "{link}");
+            assert_eq!(read_all(&out, &files[..2]), before, "{link}");
+        } else {
+            assert_eq!(read_all(&out, &files), before, "{link}");
+        }
+        std::fs::remove_file(&at).unwrap();
+        if link == "plots" {
+            std::fs::rename(elsewhere.join("old-plots"), &at).unwrap();
+        }
+    }
+}
+
+/// A rerun whose commit cannot complete (here `summary.json` has become a folder) fails
+/// and leaves every file of the earlier run as it was: nothing is replaced part way.
+#[test]
+fn a_rerun_that_fails_at_its_commit_leaves_the_earlier_run_whole() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let opts = RunOptions {
+        out_dir: Some(out.clone()),
+        plots: true,
+        ..RunOptions::in_memory()
+    };
+    run(&kinematic_truth(1.0), &opts, |_| {}).unwrap();
+    let files = [
+        "log.csv",
+        "plots/trajectory.png",
+        "plots/errors.png",
+        "plots/wheels.png",
+    ];
+    let before = read_all(&out, &files);
+    std::fs::remove_file(out.join("summary.json")).unwrap();
+    std::fs::create_dir_all(out.join("summary.json").join("inside")).unwrap();
+    let e = run(&kinematic_truth(2.0), &opts, |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("summary.json"), "{e}");
+    assert_eq!(read_all(&out, &files), before, "the earlier files changed");
+    assert!(out.join("summary.json/inside").is_dir());
+    for hidden in [
+        pixytrack::output::folder::STAGING_DIR,
+        pixytrack::output::folder::PREVIOUS_DIR,
+    ] {
+        assert!(!out.join(hidden).exists(), "{hidden} left behind");
+    }
+    // A file where the plots folder goes is refused the same way.
+    std::fs::remove_dir_all(out.join("summary.json")).unwrap();
+    run(&kinematic_truth(1.0), &opts, |_| {}).unwrap();
+    let before = read_all(&out, &["log.csv", "summary.json"]);
+    std::fs::remove_dir_all(out.join("plots")).unwrap();
+    std::fs::write(out.join("plots"), "a file").unwrap();
+    let e = run(&kinematic_truth(2.0), &opts, |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("plots"), "{e}");
+    assert_eq!(read_all(&out, &["log.csv", "summary.json"]), before);
+}
+
 /// A robot that cannot move (wheels on a frictionless floor on rapier, wheels limited to
 /// nothing on the kinematic plant) ends `stalled`, not `ok`. (A chassis of 1e308 kg, the
 /// issue's example, is now refused by the rapier plant's own checks.)
