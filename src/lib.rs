@@ -21,6 +21,7 @@ pub mod run;
 pub mod scene;
 pub mod sensing;
 pub mod sim;
+pub mod stop;
 pub mod sweep;
 pub mod track;
 pub mod vision;

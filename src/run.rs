@@ -22,6 +22,7 @@ use crate::output::OutputError;
 use crate::render::AdapterPreference;
 use crate::scene::{Scene, SharedScene};
 use crate::sim::{SimError, Simulation, StageTimes};
+use crate::stop::StopToken;
 use crate::vision::{calib, Features};
 
 /// Failures of a run.
@@ -121,6 +122,50 @@ pub struct RunReport {
 /// Builds the summary of a finished simulation from its rows' online metrics.
 pub fn summarize_online(sim: &Simulation, acc: &MetricsAcc, wall_time: f64) -> Summary {
     let sc = sim.scenario();
+    let sim_time = sim.time().min(sc.duration);
+    let mut s = summary_of(sc, acc, wall_time, sim_time);
+    s.controller = sim.controller_kind().to_string();
+    s.outcome = sim.outcome().as_str().to_string();
+    s.controller_failure = sim.controller_failure().cloned();
+    s.warnings = sim.warnings().to_vec();
+    if sim.outcome() == crate::sim::Outcome::Lost {
+        s.warnings.push(format!(
+            "the line was lost: no sensor saw it during the last {} s or more",
+            crate::sim::LOST_AFTER
+        ));
+    }
+    if sim.outcome() == crate::sim::Outcome::Stalled {
+        s.warnings.push(format!(
+            "the robot stalled: its centre moved {:.4} m in {sim_time} s, less than {} m, \
+             while the reference motion is {:.3} m",
+            sim.path_length(),
+            crate::sim::STALL_DISTANCE,
+            sim.reference_length()
+        ));
+    }
+    s.adapter = sim.sensing().adapter();
+    s.camera = sim.sensing().camera_model();
+    s.steps = sim.steps();
+    s
+}
+
+/// The summary of a run that was stopped before its simulation was set up (a signal while
+/// the floor was painted): outcome `interrupted`, no rows.
+fn summarize_unstarted(sc: &Scenario, acc: &MetricsAcc, wall_time: f64) -> Summary {
+    let mut s = summary_of(sc, acc, wall_time, 0.0);
+    s.outcome = "interrupted".to_string();
+    s.controller = serde_json::to_value(sc.controller.kind)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_default();
+    s.warnings
+        .push("the run was interrupted while it was set up, before its first tick".to_string());
+    s
+}
+
+/// The summary of `sc` from its rows' metrics `acc` after `sim_time` simulated seconds, with
+/// the simulation's own fields (outcome, controller, warnings, adapter, steps) left empty.
+fn summary_of(sc: &Scenario, acc: &MetricsAcc, wall_time: f64, sim_time: f64) -> Summary {
     let m = acc.finish();
     let circle = Circle::from_track(&sc.track);
     let last = acc.last();
@@ -130,32 +175,15 @@ pub fn summarize_online(sim: &Simulation, acc: &MetricsAcc, wall_time: f64) -> S
         }
         crate::config::TrackShape::Path => f64::NAN,
     };
-    let sim_time = sim.time().min(sc.duration);
-    let mut warnings = sim.warnings().to_vec();
-    if sim.outcome() == crate::sim::Outcome::Lost {
-        warnings.push(format!(
-            "the line was lost: no sensor saw it during the last {} s or more",
-            crate::sim::LOST_AFTER
-        ));
-    }
-    if sim.outcome() == crate::sim::Outcome::Stalled {
-        warnings.push(format!(
-            "the robot stalled: its centre moved {:.4} m in {sim_time} s, less than {} m, \
-             while the reference motion is {:.3} m",
-            sim.path_length(),
-            crate::sim::STALL_DISTANCE,
-            sim.reference_length()
-        ));
-    }
     Summary {
         scenario: sc.display_name().to_string(),
         seed: sc.seed,
         duration: sc.duration,
         plant: sc.plant.model.as_str().to_string(),
         sensors: sc.sensors.model.as_str().to_string(),
-        controller: sim.controller_kind().to_string(),
-        outcome: sim.outcome().as_str().to_string(),
-        controller_failure: sim.controller_failure().cloned(),
+        controller: String::new(),
+        outcome: String::new(),
+        controller_failure: None,
         settle_time: m.settle_time,
         rms_e1: m.rms[0],
         rms_e2: m.rms[1],
@@ -174,12 +202,12 @@ pub fn summarize_online(sim: &Simulation, acc: &MetricsAcc, wall_time: f64) -> S
         time_slipping: m.time_slipping,
         max_lateral_slip: m.max_lateral_slip,
         estimate_modes: m.modes,
-        warnings,
-        adapter: sim.sensing().adapter(),
-        camera: sim.sensing().camera_model(),
+        warnings: Vec::new(),
+        adapter: None,
+        camera: None,
         version: env!("CARGO_PKG_VERSION").to_string(),
         ticks: acc.rows(),
-        steps: sim.steps(),
+        steps: 0,
         wall_time,
         real_time_factor: if wall_time > 0.0 {
             sim_time / wall_time
@@ -401,6 +429,14 @@ pub fn run(
     mut on_row: impl FnMut(&LogRow),
 ) -> Result<RunReport, RunError> {
     let start = Instant::now();
+    // The run's stop token is current on this thread for the whole run, so that long set-up
+    // steps and the controller's waits see it (see `crate::stop`).
+    let token = opts
+        .stop
+        .clone()
+        .map(StopToken::from_flag)
+        .unwrap_or_default();
+    let _stop_scope = crate::stop::enter(token.clone());
     let mut folder = match &opts.out_dir {
         Some(d) => Some(OutputFolder::open(d)?),
         None => None,
@@ -409,12 +445,22 @@ pub fn run(
         stderr_log: folder.as_ref().map(|f| f.staged("controller.log")),
     };
     let mut mcap_frames = None;
-    let mut sim = if folder.is_some() && sc.output.mcap {
-        let (sim, frames) = simulation_with_frame_tap(sc, opts.adapter, &env)?;
-        mcap_frames = Some(frames);
-        sim
+    let made = if folder.is_some() && sc.output.mcap {
+        simulation_with_frame_tap(sc, opts.adapter, &env).map(|(sim, frames)| {
+            mcap_frames = Some(frames);
+            sim
+        })
     } else {
-        Simulation::with_env(sc, opts.adapter, &env)?
+        Simulation::with_env(sc, opts.adapter, &env)
+    };
+    let mut sim = match made {
+        Ok(sim) => sim,
+        // Stopped while it was set up (painting a large floor): the run ends as
+        // `interrupted`, with its summary.
+        Err(e) if token.is_requested() || crate::stop::is_stop(&e) => {
+            return interrupted_before_start(sc, folder, start);
+        }
+        Err(e) => return Err(e.into()),
     };
     let mut mcap = match (&folder, mcap_frames) {
         (Some(f), Some(frames)) => Some(McapWriter::create(
@@ -434,6 +480,8 @@ pub fn run(
             let path = f.staged(&format!("video.{}", fmt.extension()));
             match Video::open(sc, &sim, &path, fmt, opts.adapter) {
                 Ok(v) => Some(v),
+                // A stop while the video's scene was set up: the loop below ends the run.
+                Err(RunError::Render(e)) if crate::stop::is_stop(&e) => None,
                 // Ideal sensing needs no GPU: without one, the run goes on without a video.
                 Err(RunError::Render(e)) => {
                     sim.warn(format!("no video: {e}"));
@@ -461,7 +509,18 @@ pub fn run(
             .is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed))
     };
     let mut interrupted = false;
-    while let Some(row) = sim.next_row()? {
+    loop {
+        let row = match sim.next_row() {
+            Ok(Some(row)) => row,
+            Ok(None) => break,
+            // A step that a stop cut short (a wait on the controller) ends the run as
+            // `interrupted`, not as a failed run.
+            Err(e) if stopped() || crate::stop::is_stop(&e) => {
+                interrupted = true;
+                break;
+            }
+            Err(e) => return Err(e.into()),
+        };
         if stopped() {
             interrupted = true;
             break;
@@ -540,6 +599,33 @@ pub fn run(
         video_time,
         video_frames,
         mcap,
+    })
+}
+
+/// Ends a run that was stopped before its simulation was made: `summary.json` (outcome
+/// `interrupted`, no ticks) and an empty `log.csv` (its header only) replace the earlier
+/// run's files, as any interrupted run's do.
+fn interrupted_before_start(
+    sc: &Scenario,
+    mut folder: Option<OutputFolder>,
+    start: Instant,
+) -> Result<RunReport, RunError> {
+    let metrics = MetricsAcc::new(1.0 / sc.controller.rate);
+    let summary = summarize_unstarted(sc, &metrics, start.elapsed().as_secs_f64());
+    if let Some(f) = folder.as_mut() {
+        CsvLog::create(&f.staged("log.csv"))?.finish()?;
+        write_summary_to(&f.staged("summary.json"), &summary)?;
+        f.commit()?;
+    }
+    Ok(RunReport {
+        rows: Vec::new(),
+        trace: Trace::default(),
+        summary,
+        times: StageTimes::default(),
+        sensing_stages: Vec::new(),
+        video_time: 0.0,
+        video_frames: 0,
+        mcap: None,
     })
 }
 

@@ -315,6 +315,7 @@ impl Scene {
             barcodes: sc.floor.barcodes.clone(),
         };
         s.update_floor(0.0)?;
+        crate::stop::check()?;
         Ok(s)
     }
 
@@ -923,7 +924,10 @@ pub fn base_floor(sc: &Scenario) -> Result<FloorImage, RenderError> {
             }
         },
     }?;
+    // A run asked to stop while the floor was painted ends here (the painting ended early).
+    crate::stop::check()?;
     let f = &sc.floor;
     paint_floor_barcodes(&mut img, &f.barcodes, f.color, f.line_color);
+    crate::stop::check()?;
     Ok(img)
 }

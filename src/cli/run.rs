@@ -36,10 +36,21 @@ pub struct RunArgs {
     /// Also write run.mcap (for Foxglove and Rerun); the same as `[output] mcap = true`.
     #[arg(long)]
     pub mcap: bool,
+    /// Exit with status 4 unless the robot's outcome is `ok` (for CI jobs that gate on the
+    /// robot); a failed controller still exits 3, a signal 130 or 143.
+    #[arg(long)]
+    pub require_ok: bool,
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
 }
+
+/// Exit status of a run whose controller program failed (`controller_failed`): the user's
+/// program, not the robot.
+pub const EXIT_CONTROLLER_FAILED: u8 = 3;
+
+/// Exit status of a run with `--require-ok` whose outcome is not `ok`.
+pub const EXIT_NOT_OK: u8 = 4;
 
 impl Default for RunArgs {
     /// What `pixytrack` with no subcommand runs: the built-in paper-fig5 with every output.
@@ -53,6 +64,7 @@ impl Default for RunArgs {
             video_format: "mp4".to_string(),
             adapter: None,
             mcap: false,
+            require_ok: false,
             quiet: false,
         }
     }
@@ -107,6 +119,9 @@ impl Progress {
 
 /// Runs the scenario and reports where the outputs are.
 pub fn execute(a: &RunArgs) -> anyhow::Result<ExitCode> {
+    // Ctrl-C (SIGINT) and SIGTERM end the run cleanly, also while it is set up: summary,
+    // plots and the video so far are written; a second signal ends the process at once.
+    let signals = super::StopSignals::install()?;
     let adapter = super::adapter(a.adapter.as_deref())?;
     let mut sc = super::load_scenario(a.scenario.as_deref(), &a.set)?;
     sc.output.mcap |= a.mcap;
@@ -126,9 +141,6 @@ pub fn execute(a: &RunArgs) -> anyhow::Result<ExitCode> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(sc.display_name()));
-    // Ctrl-C (SIGINT) and SIGTERM end the run cleanly: summary, plots and the video so far
-    // are written; a second signal ends the process at once.
-    let signals = super::StopSignals::install()?;
     let opts = RunOptions {
         out_dir: Some(out.clone()),
         plots: !a.no_plots,
@@ -171,10 +183,19 @@ pub fn execute(a: &RunArgs) -> anyhow::Result<ExitCode> {
         }
         println!("outputs in {}", out.display());
     }
-    if s.outcome == "interrupted" {
-        // The conventional status of a process stopped by the signal: 130 for SIGINT, 143
-        // for SIGTERM.
-        return Ok(signals.exit_code());
+    Ok(exit_status(&s.outcome, a.require_ok, &signals))
+}
+
+/// The exit status of a run that ended with `outcome`: 0 for every outcome the robot made
+/// (`ok`, `lost`, `stalled`, `stuck`, `left_floor`, `diverged`), 3 for `controller_failed`,
+/// 130 or 143 for `interrupted` (the conventional status of a process stopped by SIGINT or
+/// SIGTERM); with `require_ok`, 4 for a robot outcome but `ok`.
+fn exit_status(outcome: &str, require_ok: bool, signals: &super::StopSignals) -> ExitCode {
+    match outcome {
+        "ok" => ExitCode::SUCCESS,
+        "interrupted" => signals.exit_code(),
+        "controller_failed" => ExitCode::from(EXIT_CONTROLLER_FAILED),
+        _ if require_ok => ExitCode::from(EXIT_NOT_OK),
+        _ => ExitCode::SUCCESS,
     }
-    Ok(ExitCode::SUCCESS)
 }

@@ -26,6 +26,11 @@ pub struct SweepArgs {
     /// Parallel runs (at least 1; never more than the runs); default: all cores.
     #[arg(long, short, value_parser = parse_jobs)]
     jobs: Option<NonZeroUsize>,
+    /// Make only the runs that the output folder's earlier pass of this sweep (and shard)
+    /// does not hold or holds as `interrupted`; the folder ends as an uninterrupted sweep
+    /// would leave it.
+    #[arg(long)]
+    resume: bool,
     /// Print nothing but errors.
     #[arg(long, short)]
     quiet: bool,
@@ -59,7 +64,14 @@ fn parse_jobs(s: &str) -> Result<NonZeroUsize, String> {
     }
 }
 
+/// Exit status of a sweep none of whose runs could be made (every row an `error`).
+const NO_RUN_MADE: u8 = 2;
+
 /// Runs or merges a sweep.
+///
+/// Exit status: 0 when at least one run was made (whatever its outcome), 2 when none could
+/// be; after SIGINT or SIGTERM 130 or 143, with every finished run's row written and the
+/// others `interrupted` (a second signal ends the process at once).
 pub fn execute(a: &SweepArgs) -> anyhow::Result<ExitCode> {
     if let Some(SweepCommand::Merge(m)) = &a.merge {
         let n = sweep::merge(&m.dirs, &m.out)?;
@@ -83,7 +95,39 @@ pub fn execute(a: &SweepArgs) -> anyhow::Result<ExitCode> {
         }
         PathBuf::from("out").join(n)
     });
-    let indices = sw.indices(shard);
+    let info = ShardInfo {
+        fingerprint: sw.fingerprint.clone(),
+        total: sw.total,
+        shard: shard.index,
+        shards: shard.count,
+        keys: sw.file.params.iter().map(|p| p.key.clone()).collect(),
+        plot: sw.file.plot.clone(),
+        severity: sw.file.severity.clone(),
+        group: sw.file.group.clone(),
+        interrupted: 0,
+    };
+    let earlier = if a.resume {
+        Some(sweep::finished_rows(&out, &info)?)
+    } else {
+        None
+    };
+    let mut indices = sw.indices(shard);
+    if let Some(e) = &earlier {
+        let done: std::collections::BTreeSet<usize> = e.rows.iter().map(|r| r.0).collect();
+        indices.retain(|i| !done.contains(i));
+        if !a.quiet {
+            eprintln!(
+                "resuming {}: {} runs finished before, {} to make",
+                out.display(),
+                done.len(),
+                indices.len()
+            );
+        }
+    }
+    // SIGINT and SIGTERM (a batch scheduler's pre-emption) end the running runs as
+    // `interrupted`; the sweep then writes what it has. Installed also when SIGINT was
+    // inherited as ignored (a background job): the handler replaces the inherited state.
+    let signals = super::StopSignals::install()?;
     let bar = ProgressBar::with_draw_target(
         Some(indices.len() as u64),
         if a.quiet || !std::io::stderr().is_terminal() {
@@ -108,21 +152,27 @@ pub fn execute(a: &SweepArgs) -> anyhow::Result<ExitCode> {
     }
     let opts = pixytrack::run::RunOptions {
         adapter: super::adapter(None)?,
+        stop: Some(signals.stop.clone()),
         ..pixytrack::run::RunOptions::in_memory()
     };
     let rows = sweep::run_indices(&sw, &indices, &workers, &opts, &|| bar.inc(1))?;
     bar.finish_and_clear();
-    let info = ShardInfo {
-        fingerprint: sw.fingerprint.clone(),
-        total: sw.total,
-        shard: shard.index,
-        shards: shard.count,
-        keys: sw.file.params.iter().map(|p| p.key.clone()).collect(),
-        plot: sw.file.plot.clone(),
-        severity: sw.file.severity.clone(),
-        group: sw.file.group.clone(),
-    };
-    sweep::write_outputs(&out, &info, &rows)?;
+    let kept = earlier.as_ref().map_or(0, |e| e.rows.len());
+    let kept_made = earlier.as_ref().map_or(0, |e| {
+        let outcome = e.header.iter().position(|h| h == "outcome");
+        e.rows
+            .iter()
+            .filter(|(_, c)| outcome.and_then(|k| c.get(k)).map(String::as_str) != Some("error"))
+            .count()
+    });
+    match earlier {
+        Some(e) => sweep::write_resumed(&out, &info, e, &rows)?,
+        None => sweep::write_outputs(&out, &info, &rows)?,
+    }
+    let interrupted = rows
+        .iter()
+        .filter(|r| r.outcome == RunOutcome::Interrupted)
+        .count();
     let failed: Vec<_> = rows
         .iter()
         .filter(|r| r.outcome == RunOutcome::Error)
@@ -147,6 +197,29 @@ pub fn execute(a: &SweepArgs) -> anyhow::Result<ExitCode> {
             errors,
             out.join("sweep.csv").display()
         );
+    }
+    if interrupted > 0 || signals.stop.load(std::sync::atomic::Ordering::SeqCst) {
+        eprintln!(
+            "interrupted: {interrupted} runs not finished (marked `interrupted` in {}); \
+             make them with: pixytrack sweep {}{} --out {} --resume",
+            out.join("sweep.csv").display(),
+            path.display(),
+            if shard.count > 1 {
+                format!(" --shard {}/{}", shard.index, shard.count)
+            } else {
+                String::new()
+            },
+            out.display()
+        );
+        return Ok(signals.exit_code());
+    }
+    let made = kept_made + rows.len() - failed.len();
+    if made == 0 {
+        eprintln!(
+            "no run could be made ({} runs, every one an error)",
+            kept + rows.len()
+        );
+        return Ok(ExitCode::from(NO_RUN_MADE));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -361,6 +361,10 @@ impl FloorImage {
     /// [`FloorImage::paint_ring`] (an open end is round); where pieces meet or cross, the distance is the nearest
     /// piece's, so joins and crossings are painted once. Works in tiles of 64 x 64 texels,
     /// each testing only the pieces whose box reaches it. Returns the touched texels.
+    ///
+    /// A long painting (a path of many pieces) looks at the run's stop token
+    /// ([`crate::stop::requested`]) before each tile and ends early when it is set, leaving
+    /// the floor part painted: the caller then checks the token ([`crate::stop::check`]).
     pub fn paint_path(
         &mut self,
         pieces: &[crate::geometry::path::Piece],
@@ -379,6 +383,9 @@ impl FloorImage {
         let mut near = Vec::new();
         for ty in (0..h).step_by(TILE as usize) {
             for tx in (0..w).step_by(TILE as usize) {
+                if crate::stop::requested() {
+                    return touched;
+                }
                 let rect = TexelRect {
                     x0: tx,
                     y0: ty,

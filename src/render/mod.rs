@@ -136,6 +136,9 @@ pub enum RenderError {
         /// Why.
         reason: String,
     },
+    /// A long step (painting the floor) ended early because the run was asked to stop.
+    #[error("setting up the renderer: {0}")]
+    Stopped(#[from] crate::stop::Stopped),
 }
 
 #[cfg(test)]

@@ -62,16 +62,37 @@ fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
         .unwrap_or_else(|| "(no message)".to_string())
 }
 
+/// Whether `opts` carries a stop flag that is set.
+fn stop_requested(opts: &RunOptions) -> bool {
+    opts.stop
+        .as_ref()
+        .is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst))
+}
+
 /// Runs one sweep index with `opts` (in memory). Never fails: a run whose scenario cannot be made (an override path
 /// that does not exist in it, a value out of range) or that fails or panics while running is
-/// an `error` row with the message.
+/// an `error` row with the message. A run that `opts.stop` cut short (or that a set stop
+/// keeps from starting) is an `interrupted` row, with no metrics.
 pub fn run_one(sweep: &Sweep, index: usize, opts: &RunOptions) -> RunRow {
     let spec = sweep.spec(index);
+    if stop_requested(opts) {
+        return RunRow::interrupted(index, spec.values);
+    }
     let attempt = catch_unwind(AssertUnwindSafe(|| -> Result<RunRow, String> {
         let sc = sweep.scenario(index).map_err(|e| error_text(&e))?;
-        let r = run(&sc, opts, |_| {}).map_err(|e| error_text(&e))?.summary;
+        let r = match run(&sc, opts, |_| {}) {
+            Ok(r) => r.summary,
+            // A failure that the stop caused is no finished run either.
+            Err(e) if stop_requested(opts) || crate::stop::is_stop(&e) => {
+                return Ok(RunRow::interrupted(index, spec.values.clone()));
+            }
+            Err(e) => return Err(error_text(&e)),
+        };
         let outcome = RunOutcome::from_name(&r.outcome)
             .ok_or_else(|| format!("the run ended with an unknown outcome `{}`", r.outcome))?;
+        if outcome == RunOutcome::Interrupted {
+            return Ok(RunRow::interrupted(index, spec.values.clone()));
+        }
         Ok(RunRow {
             index,
             values: spec.values.clone(),
@@ -101,7 +122,9 @@ pub fn run_one(sweep: &Sweep, index: usize, opts: &RunOptions) -> RunRow {
 }
 
 /// Runs the given indices in parallel on `workers` threads with `opts`; `tick` is called as each run
-/// ends. The rows come back sorted by index; a failed run is an `error` row.
+/// ends. The rows come back sorted by index; a failed run is an `error` row. Once
+/// `opts.stop` is set, the running runs end as `interrupted` and the runs not started yet
+/// are `interrupted` rows at once.
 pub fn run_indices(
     sweep: &Sweep,
     indices: &[usize],

@@ -30,7 +30,7 @@ mod table;
 mod text;
 
 pub use exec::{error_text, run_indices, run_one, Workers};
-pub use shard::{merge, write_outputs, ShardInfo};
+pub use shard::{finished_rows, merge, write_outputs, write_resumed, ShardInfo};
 pub use table::{header as csv_header, Column, RunOutcome, RunRow, Table, COLUMNS};
 pub use text::number as format_number;
 use text::{toml_float, toml_value};

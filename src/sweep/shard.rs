@@ -28,23 +28,124 @@ pub struct ShardInfo {
     /// The group key of severity curves, if any.
     #[serde(default)]
     pub group: Option<String>,
+    /// Rows of `sweep.csv` whose outcome is `interrupted`: runs that a signal cut short or
+    /// kept from starting (`sweep --resume` makes them). Left out of the file when 0 (a
+    /// sweep that ran to its end); [`write_outputs`] counts it from the rows.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub interrupted: usize,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// Writes `sweep.csv` (+ `sweep.json`) of `rows` into `dir`, and the heatmaps when the rows
-/// cover the whole sweep.
+/// cover the whole sweep (drawn from the runs that finished: `interrupted` rows are left
+/// out of them).
 pub fn write_outputs(dir: &Path, info: &ShardInfo, rows: &[RunRow]) -> Result<(), SweepError> {
     write_table(dir, info, &Table::of_rows(&info.keys, rows))
 }
 
+/// [`write_outputs`] of a resumed sweep: the rows `earlier` kept from the folder's earlier
+/// pass (see [`finished_rows`]) and the `rows` made now, in run order. The files are the
+/// same bytes as those of a sweep that was never interrupted.
+pub fn write_resumed(
+    dir: &Path,
+    info: &ShardInfo,
+    earlier: Table,
+    rows: &[RunRow],
+) -> Result<(), SweepError> {
+    let mut table = Table::of_rows(&info.keys, rows);
+    table.rows.extend(earlier.rows);
+    table.rows.sort_by_key(|r| r.0);
+    write_table(dir, info, &table)
+}
+
+/// The rows that `sweep --resume` keeps from an earlier pass of the same sweep (and shard)
+/// in `dir`: every row whose run finished (any outcome but `interrupted`, `error` rows
+/// included). A folder without `sweep.json` holds no earlier pass (every run is made); one
+/// of another sweep file, shard or set of keys is refused, naming what differs.
+pub fn finished_rows(dir: &Path, info: &ShardInfo) -> Result<Table, SweepError> {
+    let header = super::table::header(&info.keys);
+    let empty = Table {
+        header: header.clone(),
+        rows: Vec::new(),
+    };
+    if !dir.join("sweep.json").exists() {
+        return Ok(empty);
+    }
+    let (old, table) = read_shard(dir)?;
+    let differs = |what: &str, was: String, now: String| {
+        SweepError::Merge(format!(
+            "cannot resume {}: it holds {what} {was}, this sweep has {now} (give the same \
+             sweep file and --shard, or another --out)",
+            dir.display()
+        ))
+    };
+    if old.fingerprint != info.fingerprint {
+        return Err(differs(
+            "the results of another sweep file: fingerprint",
+            old.fingerprint,
+            info.fingerprint.clone(),
+        ));
+    }
+    if (old.shard, old.shards) != (info.shard, info.shards) {
+        return Err(differs(
+            "shard",
+            format!("{}/{}", old.shard, old.shards),
+            format!("{}/{}", info.shard, info.shards),
+        ));
+    }
+    if table.header != header {
+        return Err(differs(
+            "the columns",
+            table.header.join(","),
+            header.join(","),
+        ));
+    }
+    let outcome = header.iter().position(|h| h == "outcome");
+    let mut rows: Vec<(usize, Vec<String>)> = table
+        .rows
+        .into_iter()
+        .filter(|(i, cells)| {
+            *i < info.total
+                && i % info.shards == info.shard
+                && outcome.and_then(|k| cells.get(k)).map(String::as_str) != Some("interrupted")
+        })
+        .collect();
+    rows.sort_by_key(|r| r.0);
+    rows.dedup_by_key(|r| r.0);
+    Ok(Table { header, rows })
+}
+
 fn write_table(dir: &Path, info: &ShardInfo, table: &Table) -> Result<(), SweepError> {
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    let outcome = table.header.iter().position(|h| h == "outcome");
+    let is_interrupted = |cells: &[String]| {
+        outcome.and_then(|k| cells.get(k)).map(String::as_str) == Some("interrupted")
+    };
+    let info = &ShardInfo {
+        interrupted: table.rows.iter().filter(|(_, c)| is_interrupted(c)).count(),
+        ..info.clone()
+    };
     let csv = dir.join("sweep.csv");
     let text = table.to_csv(&csv)?;
     std::fs::write(&csv, text).map_err(|e| io_err(&csv, e))?;
     let js = dir.join("sweep.json");
     let j = serde_json::to_string_pretty(info).unwrap_or_default() + "\n";
     std::fs::write(&js, j).map_err(|e| io_err(&js, e))?;
-    if table.rows.len() == info.total {
+    // The plots are drawn from the runs that finished.
+    let finished = Table {
+        header: table.header.clone(),
+        rows: table
+            .rows
+            .iter()
+            .filter(|(_, c)| !is_interrupted(c))
+            .cloned()
+            .collect(),
+    };
+    let table = &finished;
+    if table.rows.len() + info.interrupted == info.total && !table.rows.is_empty() {
         let axes = info.plot.clone().or_else(|| match info.keys.as_slice() {
             [a, b, ..] => Some([a.clone(), b.clone()]),
             [a] => Some([a.clone(), a.clone()]),

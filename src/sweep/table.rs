@@ -111,6 +111,16 @@ impl RunRow {
         }
     }
 
+    /// The row of a run that a stop (SIGINT, SIGTERM) cut short or that never started:
+    /// outcome `interrupted`, metrics NaN, not a success. `sweep --resume` runs it again.
+    pub fn interrupted(index: usize, values: Vec<String>) -> Self {
+        RunRow {
+            outcome: RunOutcome::Interrupted,
+            error: String::new(),
+            ..Self::error(index, values, String::new())
+        }
+    }
+
     /// The row's cells: `run`, the swept values, then one cell per [`COLUMNS`] entry.
     pub fn cells(&self) -> Vec<String> {
         let mut c = Vec::with_capacity(1 + self.values.len() + COLUMNS.len());

@@ -9,8 +9,9 @@ use std::path::{Path, PathBuf};
 /// Top-level modules, lowest layer first. A module may import only modules listed before it.
 /// Keep this in step with the table in ARCHITECTURE.md.
 const LAYERS: &[&str] = &[
-    "geometry", "pixy2", "vision", "input", "config", "track", "faults", "estimate", "control",
-    "plant", "render", "scene", "sensing", "output", "sim", "run", "check", "sweep", "cli",
+    "stop", "geometry", "pixy2", "vision", "input", "config", "track", "faults", "estimate",
+    "control", "plant", "render", "scene", "sensing", "output", "sim", "run", "check", "sweep",
+    "cli",
 ];
 
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {

@@ -532,3 +532,51 @@ fn endless_and_huge_input_files_are_refused_fast() {
         );
     }
 }
+
+/// `run`'s exit status: 0 for every outcome the robot made, 3 when the controller program
+/// failed, and with `--require-ok` 4 for a robot outcome but `ok`.
+#[test]
+fn run_exit_statuses_tell_the_robot_from_the_controller() {
+    let tmp = tempfile::tempdir().unwrap();
+    let outcome = |out: &std::path::Path| -> String {
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        s["outcome"].as_str().unwrap().to_string()
+    };
+    let off_floor = ["--set", "duration=6", "--set", "floor.size=[2.0, 1.0]"];
+    let failing = [
+        "--set",
+        "controller.kind=external",
+        "--set",
+        r#"controller.command=["sh", "-c", "exit 1"]"#,
+    ];
+    for (name, extra, require_ok, want_outcome, code) in [
+        ("ok", &[][..], false, "ok", 0),
+        ("ok-required", &["--require-ok"][..], true, "ok", 0),
+        ("left", &off_floor[..], false, "left_floor", 0),
+        ("left-required", &off_floor[..], true, "left_floor", 4),
+        ("failed", &failing[..], false, "controller_failed", 3),
+        (
+            "failed-required",
+            &failing[..],
+            true,
+            "controller_failed",
+            3,
+        ),
+    ] {
+        let out = tmp.path().join(name);
+        let mut args: Vec<&str> = extra.to_vec();
+        if require_ok && !args.contains(&"--require-ok") {
+            args.push("--require-ok");
+        }
+        let o = quick_run(&out, &args);
+        assert_eq!(
+            o.status.code(),
+            Some(code),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert_eq!(outcome(&out), want_outcome, "{name}");
+    }
+}

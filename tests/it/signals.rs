@@ -136,3 +136,236 @@ fn sigint_and_sigterm_end_a_run_cleanly() {
         check_outputs(&out);
     }
 }
+
+/// A grid of 12 runs of 2000 simulated seconds each (kinematic plant, true errors): a few
+/// seconds of work in all, each run a fraction of a second.
+const LONG_SWEEP: &str = "scenario = \"paper-fig5\"
+set = [\"duration=2000\", \"sensors.model=truth\", \"plant.model=kinematic\"]
+[[param]]
+key = \"controller.gains[0]\"
+values = [0.05, 0.1, 0.2]
+[[param]]
+key = \"robot.start.x\"
+values = [1.8, 1.9, 2.0, 2.1]
+";
+
+/// `pixytrack sweep s.toml --out OUT -j 1 -q [extra]` in `dir`, with SIGINT ignored as a
+/// background job of a shell inherits it when `ignore_int` is set.
+fn start_sweep(dir: &Path, out: &str, ignore_int: bool, extra: &[&str]) -> Child {
+    let bin = env!("CARGO_BIN_EXE_pixytrack");
+    let mut args = vec!["sweep", "s.toml", "--out", out, "-j", "1", "-q"];
+    args.extend_from_slice(extra);
+    let mut cmd = if ignore_int {
+        let mut c = Command::new("sh");
+        c.args(["-c", "trap '' INT; exec \"$0\" \"$@\"", bin]);
+        c
+    } else {
+        Command::new(bin)
+    };
+    cmd.args(&args)
+        .current_dir(dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Every file under `dir`, relative to it, with its bytes.
+fn files_under(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                todo.push(p);
+            } else {
+                let rel = p.strip_prefix(dir).unwrap().display().to_string();
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+/// The outcome cell of every row of a `sweep.csv` (the keys' values hold no commas here).
+fn outcomes(csv: &str) -> Vec<String> {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let k = header.iter().position(|h| *h == "outcome").unwrap();
+    lines
+        .map(|l| l.split(',').nth(k).unwrap().to_string())
+        .collect()
+}
+
+/// A signal part way through a sweep: the finished runs' rows are kept, the others say
+/// `interrupted`, the plots are drawn from what finished, and the exit status is the
+/// signal's. `--resume` then makes only the missing runs, and the folder is byte for byte
+/// that of a sweep never interrupted. Also with SIGINT inherited as ignored.
+#[test]
+fn a_signalled_sweep_keeps_its_finished_runs_and_resumes_to_the_same_bytes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    std::fs::write(d.join("s.toml"), LONG_SWEEP).unwrap();
+    let whole = Command::new(env!("CARGO_BIN_EXE_pixytrack"))
+        .args(["sweep", "s.toml", "--out", "whole", "-j", "1", "-q"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert!(whole.status.success(), "{whole:?}");
+    let expected = files_under(&d.join("whole"));
+    assert!(
+        expected.contains_key("plots/success_rate.png"),
+        "{expected:?}"
+    );
+    for (name, ignore_int, code) in [("TERM", false, 143), ("INT", true, 130)] {
+        // Signalled when some runs have finished and some not: tried later until it is so
+        // (a loaded machine may need longer for the first run).
+        let mut delay = Duration::from_millis(600);
+        let (out, csv) = loop {
+            let out = format!("part-{name}-{}", delay.as_millis());
+            let run = Run(Some(start_sweep(d, &out, ignore_int, &[])));
+            std::thread::sleep(delay);
+            signal(run.0.as_ref().unwrap(), name);
+            let o = wait(run);
+            let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+            if o.status.success() {
+                // The sweep ended before the signal: a faster machine than assumed.
+                panic!("SIG{name} came after the sweep's end: {stderr}");
+            }
+            assert_eq!(
+                o.status.code(),
+                Some(code),
+                "SIG{name}: {}: {stderr}",
+                o.status
+            );
+            assert!(stderr.contains("--resume"), "{stderr}");
+            let csv = std::fs::read_to_string(d.join(&out).join("sweep.csv")).unwrap();
+            let kinds = outcomes(&csv);
+            assert_eq!(kinds.len(), 12, "one row per run: {csv}");
+            let finished = kinds.iter().filter(|k| *k == "ok").count();
+            let interrupted = kinds.iter().filter(|k| *k == "interrupted").count();
+            assert_eq!(finished + interrupted, 12, "{csv}");
+            assert!(interrupted > 0, "{csv}");
+            if finished > 0 {
+                break (out, csv);
+            }
+            assert!(delay < Duration::from_secs(20), "no run finished: {csv}");
+            delay *= 2;
+        };
+        let dir = d.join(&out);
+        let kinds = outcomes(&csv);
+        let interrupted = kinds.iter().filter(|k| *k == "interrupted").count();
+        // The finished rows are those of the uninterrupted sweep.
+        let whole_csv = String::from_utf8(expected["sweep.csv"].clone()).unwrap();
+        for (line, kind) in csv.lines().skip(1).zip(&kinds) {
+            if kind == "ok" {
+                assert!(whole_csv.contains(line), "{line}");
+            }
+        }
+        let info: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("sweep.json")).unwrap())
+                .unwrap();
+        assert_eq!(info["interrupted"], interrupted, "{info}");
+        assert!(dir.join("plots/success_rate.png").exists());
+        // Resumed: only the interrupted runs are made.
+        let o = Command::new(env!("CARGO_BIN_EXE_pixytrack"))
+            .args(["sweep", "s.toml", "--out", &out, "-j", "1", "--resume"])
+            .current_dir(d)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{stderr}");
+        assert!(
+            stderr.contains(&format!(
+                "{} runs finished before, {interrupted} to make",
+                12 - interrupted
+            )),
+            "{stderr}"
+        );
+        let resumed = files_under(&dir);
+        assert_eq!(
+            resumed.keys().collect::<Vec<_>>(),
+            expected.keys().collect::<Vec<_>>(),
+            "SIG{name}"
+        );
+        for (f, bytes) in &expected {
+            assert!(
+                resumed[f] == *bytes,
+                "SIG{name}: {f} differs from the whole sweep's"
+            );
+        }
+    }
+}
+
+/// A path of 20,000 segments packed into a 0.3 m square: painting its floor for the cameras
+/// takes many seconds (about 25 s on a 2-core machine).
+fn dense_path_scenario() -> String {
+    let n = 20_000;
+    let mut path = String::from("M 1 1");
+    for i in 1..=n {
+        let x = if i % 2 == 1 { 1.3 } else { 1.0 };
+        path.push_str(&format!(
+            " L {x} {:.6}",
+            1.0 + 0.3 * f64::from(i) / f64::from(n)
+        ));
+    }
+    format!(
+        "[track]\nshape = \"path\"\nclosed = false\nline_width = 0.02\npath = \"{path}\"\n\
+         [sensors]\nmodel = \"camera\"\n[sensors.camera]\nmodel = \"ideal\"\n\
+         [plant]\nmodel = \"kinematic\"\n"
+    )
+}
+
+/// A signal while the floor is being painted (a long set-up step) ends the run at once, as
+/// `interrupted`, with its summary and the signal's exit status.
+#[test]
+fn a_signal_during_set_up_ends_the_run_at_once_with_its_summary() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    std::fs::write(d.join("dense.toml"), dense_path_scenario()).unwrap();
+    let out = d.join("out");
+    let child = Command::new(env!("CARGO_BIN_EXE_pixytrack"))
+        .args(["run", "dense.toml", "--no-video", "--quiet", "--out", "out"])
+        .current_dir(d)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut run = Run(Some(child));
+    // The folder is opened just before the set-up; then the floor is painted.
+    let staging = out.join(pixytrack::output::folder::STAGING_DIR);
+    let t0 = Instant::now();
+    while !staging.exists() {
+        assert!(
+            run.0.as_mut().unwrap().try_wait().unwrap().is_none(),
+            "the run ended early"
+        );
+        assert!(t0.elapsed() < Duration::from_secs(60), "no output folder");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    let sent = Instant::now();
+    signal(run.0.as_ref().unwrap(), "TERM");
+    let o = wait(run);
+    let took = sent.elapsed();
+    assert_eq!(
+        o.status.code(),
+        Some(143),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // Noticed within the half second a poll allows; the rest is a loaded machine's slack
+    // (painting alone takes over ten times as long).
+    assert!(
+        took < Duration::from_secs(3),
+        "ended {took:?} after SIGTERM"
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["outcome"], "interrupted", "{s}");
+    assert_eq!(s["ticks"], 0, "{s}");
+    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    assert_eq!(log.lines().count(), 1, "the header only: {log}");
+    assert!(!staging.exists());
+}

@@ -344,3 +344,30 @@ values = [1.0, 10.0]
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("key `severity`"));
 }
+
+/// `sweep` exits 0 when at least one run was made (whatever its outcome) and 2 when none
+/// could be.
+#[test]
+fn a_sweep_of_which_no_run_could_be_made_exits_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (name, values, code) in [("none", "[-1.0, -2.0]", 2), ("one", "[1.0, -1.0]", 0)] {
+        std::fs::write(
+            d.join(format!("{name}.toml")),
+            format!(
+                "scenario = \"paper-fig5\"\n{QUICK}[[param]]\nkey = \"track.radius\"\nvalues = {values}\n"
+            ),
+        )
+        .unwrap();
+        let out = run_out(&["sweep", &format!("{name}.toml"), "--out", name, "-q"], d);
+        assert_eq!(
+            out.status.code(),
+            Some(code),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        // The table is written either way.
+        let csv = std::fs::read_to_string(d.join(name).join("sweep.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 3, "{csv}");
+    }
+}
