@@ -52,7 +52,9 @@ pub struct RunOptions {
     /// Write `video.mp4` / `video.gif` (needs `out_dir`); `None` = no video.
     pub video: Option<VideoFormat>,
     /// Set (e.g. by a Ctrl-C handler) to stop the run early: it ends cleanly with outcome
-    /// `interrupted` and writes its summary, plots and the video so far.
+    /// `interrupted` and writes its summary, plots and the video so far. The run makes it
+    /// the current [`crate::stop::StopToken`] of its thread, so set-up steps and controller
+    /// waits see it too (within [`crate::stop::POLL`]).
     pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
     /// The graphics adapter for rendered sensing and the video (the library never reads the
     /// environment; the CLI's `--adapter` or `PIXYTRACK_ADAPTER` fills this).
@@ -508,11 +510,16 @@ pub fn run(
             .as_ref()
             .is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed))
     };
-    let mut interrupted = false;
+    let interrupted;
     loop {
         let row = match sim.next_row() {
             Ok(Some(row)) => row,
-            Ok(None) => break,
+            // A run that ends as a stop is asked for (a controller wait cut short by it ends
+            // the run) is interrupted too.
+            Ok(None) => {
+                interrupted = stopped();
+                break;
+            }
             // A step that a stop cut short (a wait on the controller) ends the run as
             // `interrupted`, not as a failed run.
             Err(e) if stopped() || crate::stop::is_stop(&e) => {

@@ -383,9 +383,6 @@ impl FloorImage {
         let mut near = Vec::new();
         for ty in (0..h).step_by(TILE as usize) {
             for tx in (0..w).step_by(TILE as usize) {
-                if crate::stop::requested() {
-                    return touched;
-                }
                 let rect = TexelRect {
                     x0: tx,
                     y0: ty,
@@ -405,13 +402,25 @@ impl FloorImage {
                 if near.is_empty() {
                     continue;
                 }
-                let r = self.paint_sdf(rect, rgb, alpha, |p| {
-                    near.iter()
-                        .map(|q| q.distance(p))
-                        .fold(f64::INFINITY, f64::min)
-                        - hw
-                });
-                touched = touched.union(&r);
+                // Row by row, so that a stop is seen within one row's work even in a tile
+                // that many pieces cross (the same texels as the whole tile at once).
+                for y in rect.y0..rect.y1 {
+                    if crate::stop::requested() {
+                        return touched;
+                    }
+                    let row = TexelRect {
+                        y0: y,
+                        y1: y + 1,
+                        ..rect
+                    };
+                    let r = self.paint_sdf(row, rgb, alpha, |p| {
+                        near.iter()
+                            .map(|q| q.distance(p))
+                            .fold(f64::INFINITY, f64::min)
+                            - hw
+                    });
+                    touched = touched.union(&r);
+                }
             }
         }
         touched

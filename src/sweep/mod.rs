@@ -93,6 +93,9 @@ pub enum SweepError {
     Output(#[from] crate::output::OutputError),
 }
 
+/// The most runs a sweep may have.
+pub const MAX_RUNS: usize = 10_000_000;
+
 fn io_err(p: &Path, source: std::io::Error) -> SweepError {
     SweepError::Io {
         file: p.display().to_string(),
@@ -151,6 +154,7 @@ pub struct SweepFile {
     #[serde(default = "default_success_radius")]
     pub success_radius: f64,
     /// Two parameter keys for the heatmaps (default: the first two parameters).
+    #[serde(default, deserialize_with = "two_keys")]
     pub plot: Option<[String; 2]>,
     /// A swept key whose values are a fault's severity, listed mild to severe: the sweep
     /// also writes severity curves (success rate against it, the other keys pooled) and the
@@ -161,6 +165,19 @@ pub struct SweepFile {
     /// The swept keys.
     #[serde(default, rename = "param")]
     pub params: Vec<Param>,
+}
+
+/// `plot = ["a", "b"]`: exactly two keys (a fixed-size array would take the first two of
+/// three and drop the rest silently).
+fn two_keys<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[String; 2]>, D::Error> {
+    let keys: Vec<String> = Vec::deserialize(d)?;
+    match <[String; 2]>::try_from(keys) {
+        Ok(pair) => Ok(Some(pair)),
+        Err(keys) => Err(serde::de::Error::invalid_length(
+            keys.len(),
+            &"two swept keys, the heatmaps' axes: plot = [\"a\", \"b\"]",
+        )),
+    }
 }
 
 fn default_mode() -> SweepMode {
@@ -326,6 +343,15 @@ impl Sweep {
                 }
             }
         }
+        for (i, p) in file.params.iter().enumerate() {
+            if let Some(j) = file.params[..i].iter().position(|q| q.key == p.key) {
+                return Err(invalid(format!(
+                    "param[{i}] ({}): the key is already swept by param[{j}]; give each key \
+                     once, with all its values in one [[param]]",
+                    p.key
+                )));
+            }
+        }
         if let Some(keys) = &file.plot {
             for k in keys {
                 if !file.params.iter().any(|p| &p.key == k) {
@@ -338,6 +364,14 @@ impl Sweep {
                 if !file.params.iter().any(|p| &p.key == k) {
                     return Err(invalid(format!("key `{name}`: `{k}` is not a swept key")));
                 }
+            }
+        }
+        if let (Some(g), Some(sev)) = (&file.group, &file.severity) {
+            if g == sev {
+                return Err(invalid(format!(
+                    "key `group`: `{g}` is the severity key too; group by another swept key \
+                     (one severity curve per value of it)"
+                )));
             }
         }
         if file.group.is_some() && file.severity.is_none() {
@@ -365,7 +399,7 @@ impl Sweep {
                 .filter(|n| *n > 0)
                 .ok_or_else(|| invalid("key `runs`: a random sweep needs runs >= 1".into()))?,
         };
-        if total > 10_000_000 {
+        if total > MAX_RUNS {
             return Err(invalid(format!("{total} runs is more than 10^7")));
         }
         for s in &file.set {
@@ -567,6 +601,40 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("unknown field `runz`"), "{e}");
+    }
+
+    #[test]
+    fn a_key_swept_twice_a_group_equal_to_severity_and_three_plot_keys_are_refused() {
+        let two = "[[param]]\nkey = \"floor.mu\"\nvalues = [0.1, 0.2]\n\
+                   [[param]]\nkey = \"robot.start.x\"\nvalues = [1.9]\n";
+        for (text, want) in [
+            (
+                format!("scenario = \"paper-fig5\"\n{two}[[param]]\nkey = \"floor.mu\"\nvalues = [0.3]\n"),
+                "param[2] (floor.mu): the key is already swept by param[0]",
+            ),
+            (
+                format!("scenario = \"paper-fig5\"\nseverity = \"floor.mu\"\ngroup = \"floor.mu\"\n{two}"),
+                "key `group`: `floor.mu` is the severity key too",
+            ),
+            (
+                format!("scenario = \"paper-fig5\"\nplot = [\"floor.mu\", \"robot.start.x\", \"floor.mu\"]\n{two}"),
+                "key `plot`: invalid length 3, expected two swept keys",
+            ),
+            (
+                format!("scenario = \"paper-fig5\"\nplot = [\"floor.mu\"]\n{two}"),
+                "key `plot`: invalid length 1",
+            ),
+        ] {
+            let e = Sweep::parse(&text, Path::new("s.toml")).unwrap_err().to_string();
+            assert!(e.starts_with("s.toml: ") && e.contains(want), "{e}");
+        }
+        let ok = sweep(&format!(
+            "scenario = \"paper-fig5\"\nplot = [\"robot.start.x\", \"floor.mu\"]\n{two}"
+        ));
+        assert_eq!(
+            ok.file.plot,
+            Some(["robot.start.x".to_string(), "floor.mu".to_string()])
+        );
     }
 
     #[test]

@@ -168,7 +168,8 @@ fn write_table(dir: &Path, info: &ShardInfo, table: &Table) -> Result<(), SweepE
     Ok(())
 }
 
-/// Reads back a shard folder's info and table.
+/// Reads back a shard folder's info and table, and checks that they fit together (a
+/// `sweep.json` edited by hand is refused, naming the key, not merged into nonsense).
 fn read_shard(dir: &Path) -> Result<(ShardInfo, Table), SweepError> {
     let js = dir.join("sweep.json");
     let info: ShardInfo =
@@ -176,7 +177,67 @@ fn read_shard(dir: &Path) -> Result<(ShardInfo, Table), SweepError> {
             .map_err(|e| SweepError::Merge(format!("{}: {e}", js.display())))?;
     let csv = dir.join("sweep.csv");
     let text = std::fs::read(&csv).map_err(|e| io_err(&csv, e))?;
-    Ok((info, Table::from_csv(&text, &csv)?))
+    let table = Table::from_csv(&text, &csv)?;
+    let bad =
+        |key: &str, msg: String| SweepError::Merge(format!("{}: key `{key}`: {msg}", js.display()));
+    if info.total == 0 || info.total > super::MAX_RUNS {
+        return Err(bad(
+            "total",
+            format!("{} is not a number of runs (1 to 10^7)", info.total),
+        ));
+    }
+    if info.shards == 0 || info.shard >= info.shards {
+        return Err(bad(
+            "shard",
+            format!(
+                "shard {} of {} shards: need 0 <= shard < shards",
+                info.shard, info.shards
+            ),
+        ));
+    }
+    if table.header != super::table::header(&info.keys) {
+        return Err(bad(
+            "keys",
+            format!(
+                "{:?} are not the swept columns of {}",
+                info.keys,
+                csv.display()
+            ),
+        ));
+    }
+    let named = info
+        .plot
+        .iter()
+        .flatten()
+        .map(|k| ("plot", k))
+        .chain(info.severity.iter().map(|k| ("severity", k)))
+        .chain(info.group.iter().map(|k| ("group", k)));
+    for (key, k) in named {
+        if !info.keys.contains(k) {
+            return Err(bad(key, format!("`{k}` is not a swept key")));
+        }
+    }
+    for (i, _) in &table.rows {
+        if *i >= info.total {
+            return Err(SweepError::Merge(format!(
+                "{}: run {i} is out of range: the sweep has {} runs (0 to {})",
+                csv.display(),
+                info.total,
+                info.total - 1
+            )));
+        }
+        if i % info.shards != info.shard {
+            return Err(SweepError::Merge(format!(
+                "{}: run {i} is not a run of shard {}/{} (its runs are {}, {}, ...)",
+                csv.display(),
+                info.shard,
+                info.shards,
+                info.shard,
+                info.shard + info.shards
+            )));
+        }
+    }
+    Ok((info, table))
 }
 
 /// Joins shard folders into one `sweep.csv` (+ plots) in `out`, identical to a whole run.
@@ -196,6 +257,16 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<usize, SweepError> {
                     d.display()
                 )));
             }
+            let same = (f.total, &f.plot, &f.severity, &f.group)
+                == (info.total, &info.plot, &info.severity, &info.group);
+            if !same {
+                return Err(SweepError::Merge(format!(
+                    "{}/sweep.json does not agree with {}/sweep.json (total, plot, severity, \
+                     group) though both name the same sweep file",
+                    d.display(),
+                    dirs[0].display()
+                )));
+            }
         } else {
             first = Some((info, table.header));
         }
@@ -211,6 +282,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<usize, SweepError> {
             )));
         }
     }
+    // Every row is in range (checked per shard) and appears once, so the runs missing are
+    // the total less the rows.
     let missing: Vec<usize> = {
         let have: std::collections::BTreeSet<usize> = all.iter().map(|r| r.0).collect();
         (0..info.total)

@@ -371,3 +371,85 @@ fn a_sweep_of_which_no_run_could_be_made_exits_2() {
         assert_eq!(csv.lines().count(), 3, "{csv}");
     }
 }
+
+/// `sweep merge` refuses a row out of the sweep's range (naming it, not "0 of 4 runs are
+/// missing"), and a `sweep.json` whose values do not fit its table or the sweep.
+#[test]
+fn merge_refuses_out_of_range_rows_and_tampered_shard_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let text = format!(
+        "scenario = \"paper-fig5\"\n{QUICK}[[param]]\nkey = \"robot.start.x\"\nvalues = [1.8, 1.9, 2.0, 2.1]\n"
+    );
+    std::fs::write(d.join("s.toml"), text).unwrap();
+    for i in 0..2 {
+        let shard = format!("{i}/2");
+        run_ok(
+            &[
+                "sweep",
+                "s.toml",
+                "--shard",
+                &shard,
+                "--out",
+                &format!("s{i}"),
+                "-q",
+            ],
+            d,
+        );
+    }
+    let merge = |a: &str, b: &str| -> String {
+        let out = run_out(&["sweep", "merge", a, b, "--out", "m"], d);
+        assert!(!out.status.success(), "{a} + {b} merged");
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let copy = |name: &str| {
+        let to = d.join(name);
+        std::fs::create_dir_all(&to).unwrap();
+        for f in ["sweep.csv", "sweep.json"] {
+            std::fs::copy(d.join("s1").join(f), to.join(f)).unwrap();
+        }
+        to
+    };
+    // Shard 1 holds runs 1 and 3: run 1 replaced by a run 7 (4 rows in all, one missing).
+    let t = copy("range");
+    let csv = std::fs::read_to_string(t.join("sweep.csv")).unwrap();
+    let csv = csv.replacen("\n1,", "\n7,", 1);
+    std::fs::write(t.join("sweep.csv"), &csv).unwrap();
+    let e = merge("s0", "range");
+    assert!(
+        e.contains("run 7 is out of range: the sweep has 4 runs (0 to 3)"),
+        "{e}"
+    );
+    // A row of another shard.
+    let t = copy("foreign");
+    let csv = std::fs::read_to_string(t.join("sweep.csv")).unwrap();
+    std::fs::write(t.join("sweep.csv"), csv.replacen("\n1,", "\n2,", 1)).unwrap();
+    let e = merge("s0", "foreign");
+    assert!(e.contains("run 2 is not a run of shard 1/2"), "{e}");
+    // Values of sweep.json edited by hand.
+    for (name, from, to, want) in [
+        (
+            "keys",
+            "\"robot.start.x\"",
+            "\"robot.start.y\"",
+            "key `keys`",
+        ),
+        (
+            "sev",
+            "\"severity\": null",
+            "\"severity\": \"duration\"",
+            "key `severity`: `duration` is not a swept key",
+        ),
+        ("shard", "\"shard\": 1", "\"shard\": 5", "key `shard`"),
+        ("total", "\"total\": 4", "\"total\": 0", "key `total`"),
+    ] {
+        let t = copy(name);
+        let js = std::fs::read_to_string(t.join("sweep.json")).unwrap();
+        assert!(js.contains(from), "{js}");
+        std::fs::write(t.join("sweep.json"), js.replacen(from, to, 1)).unwrap();
+        let e = merge("s0", name);
+        assert!(e.contains(want) && e.contains("sweep.json"), "{name}: {e}");
+    }
+    // The untouched shards still merge.
+    run_ok(&["sweep", "merge", "s0", "s1", "--out", "m"], d);
+}
