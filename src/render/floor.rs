@@ -537,6 +537,8 @@ impl FloorSpec {
 
 /// One 2 x 2 box-filter step: texel (i, j) of the result averages source texels
 /// (2i..2i+1, 2j..2j+1), clamped at the edge (an odd last row or column is dropped).
+/// Ends early, the rest of `rect` not written, once the run's stop token is set (a large
+/// floor's first level takes a second; the caller then ends the run).
 fn downsample_into(src: &RgbaImage, dst: &mut RgbaImage, rect: TexelRect) {
     let (sw, sh) = (src.width() as usize, src.height() as usize);
     let dw = dst.width() as usize;
@@ -544,6 +546,9 @@ fn downsample_into(src: &RgbaImage, dst: &mut RgbaImage, rect: TexelRect) {
     let s = src.as_raw();
     let d: &mut [u8] = dst;
     for j in rect.y0 as usize..rect.y1 as usize {
+        if j % 64 == 0 && crate::stop::requested() {
+            return;
+        }
         let y0 = (2 * j).min(sh - 1);
         let y1 = (2 * j + 1).min(sh - 1);
         let (r0, r1) = (&s[y0 * pitch..][..pitch], &s[y1 * pitch..][..pitch]);

@@ -708,6 +708,8 @@ impl Renderer {
         let mut level = picture;
         for (k, &size) in dims.iter().enumerate() {
             debug_assert_eq!(level.dimensions(), size);
+            // A large floor takes seconds to upload: a run asked to stop ends here.
+            crate::stop::check()?;
             if k >= first_level {
                 Self::write_floor_rect(
                     ctx,
@@ -757,7 +759,8 @@ impl Renderer {
     }
 
     /// Uploads texels `r` of `level` into mip level `mip_level`, in bands of at most 16 MiB
-    /// so that no staging buffer grows with the floor's size.
+    /// so that no staging buffer grows with the floor's size. Ends early, the level part
+    /// written, once the run's stop token is set (the caller then ends the run).
     fn write_floor_rect(
         ctx: &GpuContext,
         texture: &wgpu::Texture,
@@ -777,7 +780,7 @@ impl Renderer {
         let raw = level.as_raw();
         let mut y0 = r.y0;
         let mut band = Vec::new();
-        while y0 < r.y1 {
+        while y0 < r.y1 && !crate::stop::requested() {
             let y1 = (y0 + band_rows).min(r.y1);
             band.clear();
             for y in y0..y1 {
