@@ -567,6 +567,8 @@ pub fn run(
     let mut summary = summarize_online(&sim, &metrics, wall);
     if interrupted {
         summary.outcome = "interrupted".to_string();
+        // A controller wait that the stop cut short is no failure of the controller.
+        summary.controller_failure = None;
         let t = metrics.last().map_or(0.0, |r| r.t);
         summary
             .warnings

@@ -215,10 +215,17 @@ pub fn execute(a: &SweepArgs) -> anyhow::Result<ExitCode> {
     }
     let made = kept_made + rows.len() - failed.len();
     if made == 0 {
-        eprintln!(
-            "no run could be made ({} runs, every one an error)",
-            kept + rows.len()
-        );
+        if kept + rows.len() == 0 {
+            eprintln!(
+                "no run could be made: shard {}/{} of a sweep of {} runs has none",
+                shard.index, shard.count, sw.total
+            );
+        } else {
+            eprintln!(
+                "no run could be made ({} runs, every one an error)",
+                kept + rows.len()
+            );
+        }
         return Ok(ExitCode::from(NO_RUN_MADE));
     }
     Ok(ExitCode::SUCCESS)
