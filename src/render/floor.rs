@@ -361,6 +361,10 @@ impl FloorImage {
     /// [`FloorImage::paint_ring`] (an open end is round); where pieces meet or cross, the distance is the nearest
     /// piece's, so joins and crossings are painted once. Works in tiles of 64 x 64 texels,
     /// each testing only the pieces whose box reaches it. Returns the touched texels.
+    ///
+    /// A long painting (a path of many pieces) looks at the run's stop token
+    /// ([`crate::stop::requested`]) before each tile and ends early when it is set, leaving
+    /// the floor part painted: the caller then checks the token ([`crate::stop::check`]).
     pub fn paint_path(
         &mut self,
         pieces: &[crate::geometry::path::Piece],
@@ -398,13 +402,25 @@ impl FloorImage {
                 if near.is_empty() {
                     continue;
                 }
-                let r = self.paint_sdf(rect, rgb, alpha, |p| {
-                    near.iter()
-                        .map(|q| q.distance(p))
-                        .fold(f64::INFINITY, f64::min)
-                        - hw
-                });
-                touched = touched.union(&r);
+                // Row by row, so that a stop is seen within one row's work even in a tile
+                // that many pieces cross (the same texels as the whole tile at once).
+                for y in rect.y0..rect.y1 {
+                    if crate::stop::requested() {
+                        return touched;
+                    }
+                    let row = TexelRect {
+                        y0: y,
+                        y1: y + 1,
+                        ..rect
+                    };
+                    let r = self.paint_sdf(row, rgb, alpha, |p| {
+                        near.iter()
+                            .map(|q| q.distance(p))
+                            .fold(f64::INFINITY, f64::min)
+                            - hw
+                    });
+                    touched = touched.union(&r);
+                }
             }
         }
         touched
@@ -521,6 +537,8 @@ impl FloorSpec {
 
 /// One 2 x 2 box-filter step: texel (i, j) of the result averages source texels
 /// (2i..2i+1, 2j..2j+1), clamped at the edge (an odd last row or column is dropped).
+/// Ends early, the rest of `rect` not written, once the run's stop token is set (a large
+/// floor's first level takes a second; the caller then ends the run).
 fn downsample_into(src: &RgbaImage, dst: &mut RgbaImage, rect: TexelRect) {
     let (sw, sh) = (src.width() as usize, src.height() as usize);
     let dw = dst.width() as usize;
@@ -528,6 +546,9 @@ fn downsample_into(src: &RgbaImage, dst: &mut RgbaImage, rect: TexelRect) {
     let s = src.as_raw();
     let d: &mut [u8] = dst;
     for j in rect.y0 as usize..rect.y1 as usize {
+        if j % 64 == 0 && crate::stop::requested() {
+            return;
+        }
         let y0 = (2 * j).min(sh - 1);
         let y1 = (2 * j + 1).min(sh - 1);
         let (r0, r1) = (&s[y0 * pitch..][..pitch], &s[y1 * pitch..][..pitch]);
