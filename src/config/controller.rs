@@ -80,7 +80,7 @@ pub struct Controller {
     /// External and pixy2: the most bytes of the program's output written to
     /// `controller.log`; the rest is discarded (the program is never blocked), counted, and
     /// the count said at the end of the log and in `summary.json`
-    /// (`controller_log_dropped_bytes`). Bytes, 0 to [`MAX_LOG_LIMIT`]; default 16 MiB.
+    /// (`controller_log_dropped_bytes`). Bytes, 0 to 1 TiB; default 16 MiB.
     pub log_limit: u64,
     /// Pixy2: the transport of the camera endpoints, `socket` (default) or `pty`.
     pub pixy2_link: Pixy2Link,
