@@ -16,14 +16,28 @@ pub mod pixy2;
 pub mod program;
 
 pub use controller::{
-    create as create_controller, Command, ControlInput, ControlOutput, Controller, ControllerEnv,
-    ControllerError, ControllerFailure, PixyCall, SmcController,
+    Command, ControlInput, ControlOutput, Controller, ControllerEnv, ControllerError,
+    ControllerFailure, PixyCall, SmcController,
 };
 
 use nalgebra::{Matrix3x2, Vector3};
 use serde::Serialize;
 
-use crate::config::{Scenario, Switching};
+use crate::config::{ControllerKind, Scenario, Switching};
+
+/// The controller a scenario selects. It sits here, above the controllers, so that the
+/// interface (`controller.rs`) imports none of them.
+pub fn create_controller(
+    sc: &Scenario,
+    env: &ControllerEnv,
+) -> Result<Box<dyn Controller>, ControllerError> {
+    Ok(match sc.controller.kind {
+        ControllerKind::Smc => Box::new(SmcController::new(sc)),
+        ControllerKind::Pid => Box::new(pid::PidController::new(sc)),
+        ControllerKind::External => Box::new(external::ExternalController::spawn(sc, env)?),
+        ControllerKind::Pixy2 => Box::new(pixy2::Pixy2Controller::spawn(sc, env)?),
+    })
+}
 
 /// Parameters of the SMC.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

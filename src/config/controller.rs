@@ -142,37 +142,6 @@ pub const MIN_TIMEOUT_MS: f64 = 1.0;
 /// frozen (the procedure and its sweep are in the README, "Bring your own controller").
 pub const PID_DEFAULT_GAINS: [f64; 3] = [0.2, 0.01, 0.002];
 
-/// The range checks of the `pixy2` keys, and what `kind = "pixy2"` needs of the rest of the
-/// scenario (a program to run; Pixy2 features to serve).
-pub(crate) fn check_pixy2(v: &mut super::validate::Validator, sc: &super::Scenario) {
-    let c = &sc.controller;
-    let cams = &c.pixy2_cameras;
-    let distinct = cams.iter().enumerate().all(|(i, s)| !cams[..i].contains(s));
-    if cams.is_empty() || cams.len() > 3 || !distinct || cams.iter().any(|s| !(1..=3).contains(s)) {
-        v.fail(
-            "controller.pixy2_cameras",
-            "must list 1 to 3 distinct sensors (1, 2 or 3), endpoint 1 first, e.g. [2, 1, 3]",
-        );
-    }
-    if c.kind != ControllerKind::Pixy2 {
-        return;
-    }
-    match c.command.first() {
-        None => v.fail(
-            "controller.command",
-            "kind = \"pixy2\" needs the program to run, e.g. [\"python3\", \"line_follow.py\"]",
-        ),
-        Some(p) if p.trim().is_empty() => v.fail("controller.command", "the program name is empty"),
-        _ => {}
-    }
-    if sc.sensors.model == super::SensorModel::Truth {
-        v.fail(
-            "controller.kind",
-            "\"pixy2\" serves the Pixy2s' line features: it needs sensors.model = \"camera\" or \"geometric\", not \"truth\"",
-        );
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::super::Scenario;

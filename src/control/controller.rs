@@ -14,7 +14,7 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use super::{smc, wheel_speeds, SmcParams};
-use crate::config::{ControllerKind, Scenario};
+use crate::config::Scenario;
 use crate::estimate::Estimate;
 use crate::vision::Features;
 
@@ -239,16 +239,6 @@ impl Controller for SmcController {
             })
         })
     }
-}
-
-/// The controller a scenario selects.
-pub fn create(sc: &Scenario, env: &ControllerEnv) -> Result<Box<dyn Controller>, ControllerError> {
-    Ok(match sc.controller.kind {
-        ControllerKind::Smc => Box::new(SmcController::new(sc)),
-        ControllerKind::Pid => Box::new(super::pid::PidController::new(sc)),
-        ControllerKind::External => Box::new(super::external::ExternalController::spawn(sc, env)?),
-        ControllerKind::Pixy2 => Box::new(super::pixy2::Pixy2Controller::spawn(sc, env)?),
-    })
 }
 
 /// Wheel speeds (right, left) of a command, rad/s, before the limit: eq (11) for a body

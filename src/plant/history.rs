@@ -3,7 +3,7 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 
-use super::kinematic::unicycle_arc;
+use super::arc::unicycle_arc;
 use crate::geometry::Pose;
 
 /// A ring of the last `capacity` entries pushed, oldest first, with their times increasing.

@@ -8,6 +8,7 @@ use serde::Serialize;
 use crate::config::{InvalidKey, PlantModel, Scenario};
 use crate::geometry::{wrap_angle, Pose};
 
+pub mod arc;
 pub mod friction;
 mod history;
 pub mod kinematic;

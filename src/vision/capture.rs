@@ -18,7 +18,7 @@
 //!   depends on the hardware's timing and is not modelled (every row is captured).
 
 use super::error::VisionError;
-use super::image::{WORK_HEIGHT, WORK_WIDTH};
+use crate::pixy2::{WORK_HEIGHT, WORK_WIDTH};
 
 /// Sensor columns of the mode-1 frame the line program reads.
 pub const SENSOR_WIDTH: u32 = 632;
