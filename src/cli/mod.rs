@@ -44,6 +44,7 @@ enum Command {
 
 /// Parses the arguments and runs the command; errors are printed as one line.
 pub fn main() -> ExitCode {
+    quiet_xdg_runtime_dir();
     let cli = Cli::parse();
     let result = match cli.command {
         None => run::execute(&run::RunArgs::default()),
@@ -63,6 +64,45 @@ pub fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// Mesa's device-select Vulkan layer (`VkLayer_MESA_device_select`, an implicit layer that
+/// every Vulkan instance loads) connects to a Wayland display while enumerating devices, and
+/// libwayland prints "error: XDG_RUNTIME_DIR is invalid or not set in the environment." twice
+/// per instance on a headless machine. Neither wgpu nor Vulkan lets a process turn an implicit
+/// layer off except through environment variables, so the command points `XDG_RUNTIME_DIR`
+/// at a private (0700) folder of this user under the temporary directory. An absolute value
+/// already set is left alone (libwayland takes no other).
+///
+/// This is the process's own environment, set first thing in `main`, before any thread
+/// exists (the library never changes its host's environment; its tests get the variable from
+/// `.cargo/config.toml`).
+fn quiet_xdg_runtime_dir() {
+    let set = std::env::var_os("XDG_RUNTIME_DIR");
+    if set.is_some_and(|v| std::path::Path::new(&v).is_absolute()) {
+        return;
+    }
+    #[cfg(unix)]
+    if let Some(dir) = private_runtime_dir() {
+        std::env::set_var("XDG_RUNTIME_DIR", dir);
+    }
+}
+
+/// `TMP/pixytrack-runtime-UID`, created 0700 if missing; used only if it is a real folder
+/// owned by this user with mode 0700. One folder per user, reused by every process.
+#[cfg(unix)]
+fn private_runtime_dir() -> Option<std::path::PathBuf> {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt};
+    // The owner of /proc/self is this process's user (Linux); elsewhere give up quietly.
+    let uid = std::fs::metadata("/proc/self").ok()?.uid();
+    let dir = std::env::temp_dir().join(format!("pixytrack-runtime-{uid}"));
+    match std::fs::DirBuilder::new().mode(0o700).create(&dir) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(_) => return None,
+    }
+    let meta = std::fs::symlink_metadata(&dir).ok()?;
+    (meta.is_dir() && meta.uid() == uid && meta.mode() & 0o777 == 0o700).then_some(dir)
 }
 
 /// The graphics adapter of a command: `--adapter` if given, else `PIXYTRACK_ADAPTER` (read

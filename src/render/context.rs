@@ -6,7 +6,6 @@
 
 use std::fmt;
 use std::str::FromStr;
-use std::sync::OnceLock;
 
 use serde::Serialize;
 
@@ -174,50 +173,6 @@ fn hardware_rank(info: &wgpu::AdapterInfo) -> u8 {
     }
 }
 
-/// Mesa's device-select Vulkan layer (`VkLayer_MESA_device_select`, an implicit layer that
-/// every Vulkan instance loads) connects to a Wayland display while enumerating devices, and
-/// libwayland prints "error: XDG_RUNTIME_DIR is invalid or not set in the environment." twice
-/// per instance on a headless machine. Neither wgpu nor Vulkan lets a process turn an implicit
-/// layer off except through environment variables, so this points `XDG_RUNTIME_DIR` at a
-/// private (0700) folder of this user under the temporary directory. An existing value is left
-/// alone.
-///
-/// Why setting the environment here is sound: it happens once per process (the lock makes
-/// every other caller wait), before the first wgpu instance exists, so no GPU driver thread
-/// (the only C code of this process that reads the environment) can read it concurrently, and
-/// Rust's own environment reads take the standard library's lock. Under edition 2024 this is
-/// the one `unsafe` call, with this argument.
-fn quiet_xdg_runtime_dir() {
-    static DONE: OnceLock<()> = OnceLock::new();
-    DONE.get_or_init(|| {
-        if std::env::var_os("XDG_RUNTIME_DIR").is_some() {
-            return;
-        }
-        #[cfg(unix)]
-        if let Some(dir) = private_runtime_dir() {
-            // Set once, before this module starts any GPU driver thread.
-            std::env::set_var("XDG_RUNTIME_DIR", dir);
-        }
-    });
-}
-
-/// `TMP/pixytrack-runtime-UID`, created 0700 if missing; used only if it is a real folder
-/// owned by this user with mode 0700. One folder per user, reused by every process.
-#[cfg(unix)]
-fn private_runtime_dir() -> Option<std::path::PathBuf> {
-    use std::os::unix::fs::{DirBuilderExt, MetadataExt};
-    // The owner of /proc/self is this process's user (Linux); elsewhere give up quietly.
-    let uid = std::fs::metadata("/proc/self").ok()?.uid();
-    let dir = std::env::temp_dir().join(format!("pixytrack-runtime-{uid}"));
-    match std::fs::DirBuilder::new().mode(0o700).create(&dir) {
-        Ok(()) => {}
-        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
-        Err(_) => return None,
-    }
-    let meta = std::fs::symlink_metadata(&dir).ok()?;
-    (meta.is_dir() && meta.uid() == uid && meta.mode() & 0o777 == 0o700).then_some(dir)
-}
-
 fn new_instance(backends: wgpu::Backends) -> wgpu::Instance {
     let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
     desc.backends = backends;
@@ -235,7 +190,6 @@ impl GpuContext {
     /// Creates the context for `preference`. Fails with one clear line when no adapter fits,
     /// naming the Debian packages of the software drivers.
     pub fn new(preference: AdapterPreference) -> Result<Self, RenderError> {
-        quiet_xdg_runtime_dir();
         let (instance, adapter) = pick_adapter(preference)?;
         let wgpu_info = adapter.get_info();
         let info = AdapterInfo::from_wgpu(&wgpu_info);

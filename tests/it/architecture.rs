@@ -712,3 +712,78 @@ fn the_file_graph_reads_uses_paths_and_facades() {
     ]);
     assert!(got.is_empty(), "{got:?}");
 }
+
+/// The library's sources (test code included: unit tests run among the harness's threads):
+/// `src/` less the binary (`main.rs`, `cli/`), and the Python binding's Rust crate.
+fn library_sources() -> Vec<(String, String)> {
+    let mut out: Vec<(String, String)> = sources()
+        .into_iter()
+        .filter(|(name, _)| name != "main.rs" && !name.starts_with("cli/"))
+        .collect();
+    let binding = Path::new(env!("CARGO_MANIFEST_DIR")).join("bindings/python/src");
+    let mut files = Vec::new();
+    rust_files(&binding, &mut files);
+    for f in files {
+        let text = std::fs::read_to_string(&f).expect("read source");
+        let rel = f.strip_prefix(&binding).expect("under the binding");
+        out.push((format!("bindings/python/src/{}", rel.display()), text));
+    }
+    out
+}
+
+/// The calls that change a process's environment, as named in `code` (comments and literals
+/// are not code).
+fn environment_changes(code: &str) -> Vec<String> {
+    path_tokens(&strip_comments_and_literals(code))
+        .into_iter()
+        .filter(|t| {
+            matches!(
+                t.as_str(),
+                "set_var" | "remove_var" | "setenv" | "putenv" | "unsetenv"
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn the_library_never_changes_its_environment() {
+    // A library must not change its host's environment (and `set_var` is unsound while other
+    // threads run): only the command's `main` may, before any thread starts.
+    let found: Vec<String> = library_sources()
+        .iter()
+        .flat_map(|(name, text)| {
+            environment_changes(text)
+                .into_iter()
+                .map(move |call| format!("{name}: {call}"))
+        })
+        .collect();
+    assert!(
+        found.is_empty(),
+        "the library changes the environment: {found:?}"
+    );
+    // The Python package neither (its tests' conftest.py may, being the host there).
+    let package = Path::new(env!("CARGO_MANIFEST_DIR")).join("bindings/python/python/pixytrack");
+    for entry in std::fs::read_dir(&package).expect("read the Python package") {
+        let path = entry.expect("dir entry").path();
+        if path.extension().is_some_and(|e| e == "py") {
+            let text = std::fs::read_to_string(&path).expect("read the Python source");
+            for bad in [
+                "os.environ[",
+                "environ.setdefault",
+                "environ.update",
+                "environ.pop",
+                "putenv",
+                "unsetenv",
+            ] {
+                assert!(!text.contains(bad), "{}: {bad}", path.display());
+            }
+        }
+    }
+}
+
+#[test]
+fn the_environment_check_reads_calls_not_comments() {
+    let code = "// std::env::set_var in a comment\nlet s = \"remove_var\";\nstd::env::set_var(\"A\", \"1\");";
+    assert_eq!(environment_changes(code), vec!["set_var".to_string()]);
+    assert!(environment_changes("cmd.env(\"A\", \"1\"); let set_variable = 1;").is_empty());
+}

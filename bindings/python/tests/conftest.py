@@ -1,13 +1,25 @@
 """Shared helpers: the repository's `pixytrack` command (built by `cargo test --release` or
 `cargo build --release`) to compare the binding with, and fast scenario overrides."""
 
+import atexit
 import csv
 import math
 import os
 import pathlib
+import shutil
 import subprocess
+import tempfile
 
 import pytest
+
+# With XDG_RUNTIME_DIR unset (or not absolute), Mesa's device-select Vulkan layer makes
+# libwayland print "error: XDG_RUNTIME_DIR is invalid or not set in the environment." for every
+# GPU context. The package never changes its host's environment; this test process sets the
+# variable for itself, before any test starts a GPU thread.
+if not os.environ.get("XDG_RUNTIME_DIR", "").startswith("/"):
+    _runtime = tempfile.mkdtemp(prefix="pixytrack-runtime-")
+    atexit.register(shutil.rmtree, _runtime, True)
+    os.environ["XDG_RUNTIME_DIR"] = _runtime
 
 REPO = pathlib.Path(__file__).resolve().parents[3]
 
