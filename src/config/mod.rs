@@ -42,7 +42,7 @@ pub use faults::{line_place_s, Fault, FaultKind, OcclusionShape, SensorSel};
 pub use floor::{Floor, FloorBarcode, Zone, ZoneShape};
 pub use imu::{Imu, MEMS_EXAMPLE};
 pub use obstacles::{Obstacle, ObstacleShape};
-pub use output::OutputConfig;
+pub use output::{ImageFormat, OutputConfig, JPEG_QUALITY};
 pub use overrides::apply_set;
 pub use plant::{Chassis, MotorModel, Motors, PlantConfig, PlantModel};
 pub use render::{CameraSampling, OverviewMode, RenderConfig};

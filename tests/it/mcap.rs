@@ -115,7 +115,13 @@ fn run_into(sc: &Scenario, out: &Path) -> RunReport {
 
 const CAMERA_TOPICS: [&str; 4] = ["image", "calibration", "annotations", "features"];
 
+/// The channels of a run, with the default (`CompressedImage`) camera images.
 fn expected_channels(cameras: bool) -> Channels {
+    expected_channels_with(cameras, "foxglove.CompressedImage")
+}
+
+/// The channels of a run whose `/pixyN/image` schema is `image`.
+fn expected_channels_with(cameras: bool, image: &str) -> Channels {
     let mut c = Channels::new();
     let p = |s: &str| {
         (
@@ -133,7 +139,7 @@ fn expected_channels(cameras: bool) -> Channels {
     c.insert("/odometry".into(), j("pixytrack.Odometry"));
     if cameras {
         for n in 1..=3 {
-            c.insert(format!("/pixy{n}/image"), p("foxglove.RawImage"));
+            c.insert(format!("/pixy{n}/image"), p(image));
             c.insert(
                 format!("/pixy{n}/calibration"),
                 p("foxglove.CameraCalibration"),
@@ -186,17 +192,18 @@ fn frames_of(sc: &Scenario) -> Vec<pixytrack::sensing::CameraFrame> {
 /// The full pipeline: every channel and schema; one image, calibration, annotation and
 /// feature message per camera and frame, one `/tf`, `/errors`, `/wheels`, `/odometry` per
 /// control tick, at the row's simulated time; the images are the frames the extractor saw
-/// (the same pixels), the annotations draw the extractor's vectors.
+/// (the same pixels, as `[output] images = "raw"` keeps them), the annotations draw the
+/// extractor's vectors.
 #[test]
 fn camera_run_has_every_channel_frame_and_tick() {
     let tmp = tempfile::tempdir().unwrap();
-    let sc = scenario("camera", 1.5, &[]);
+    let sc = scenario("camera", 1.5, &["output.images=raw"]);
     let out = tmp.path().join("run");
     let report = run_into(&sc, &out);
     let bytes = std::fs::read(out.join(FILE_NAME)).unwrap();
     let (msgs, channels, cut) = read(&bytes);
     assert!(!cut);
-    assert_eq!(channels, expected_channels(true));
+    assert_eq!(channels, expected_channels_with(true, "foxglove.RawImage"));
     assert_ordered(&msgs);
     // The summary section and its statistics are there.
     let summary = ::mcap::Summary::read(&bytes)
@@ -337,6 +344,64 @@ fn camera_run_has_every_channel_frame_and_tick() {
     // noise leaves little to compress (measured 25.6 MB/s), so the bound is only that chunk
     // compression never makes the images larger.
     assert!(per_s < 35.5e6, "{per_s} bytes per simulated second");
+}
+
+/// The default `run.mcap` stores the views as JPEG `foxglove.CompressedImage`s that decode
+/// to the frames the extractor saw (within JPEG's loss) at a fifth of the raw file's size or
+/// less; `images = "png"` decodes to the same pixels exactly.
+#[test]
+fn default_images_are_jpeg_and_png_is_lossless() {
+    use foxglove::messages::CompressedImage;
+    let tmp = tempfile::tempdir().unwrap();
+    for (format, duration) in [("jpeg", 1.0), ("png", 0.25)] {
+        let extra: &[&str] = if format == "png" {
+            &["output.images=png"]
+        } else {
+            &[]
+        };
+        let sc = scenario("camera", duration, extra);
+        let out = tmp.path().join(format);
+        run_into(&sc, &out);
+        let bytes = std::fs::read(out.join(FILE_NAME)).unwrap();
+        let (msgs, channels, _) = read(&bytes);
+        assert_eq!(channels, expected_channels(true), "{format}");
+        let frames = frames_of(&sc);
+        let mut worst = 0.0f64;
+        for i in 0..3 {
+            let images: Vec<&Msg> = on(&msgs, &format!("/pixy{}/image", i + 1)).collect();
+            assert_eq!(images.len(), frames.len(), "{format}");
+            for (k, f) in frames.iter().enumerate() {
+                let m = CompressedImage::decode(&images[k].data[..]).unwrap();
+                assert_eq!(m.format, format);
+                assert_eq!(m.frame_id, format!("pixy{}", i + 1));
+                let got = image::load_from_memory(&m.data).unwrap().to_rgb8();
+                let want = &f.images[i];
+                assert_eq!(got.dimensions(), want.dimensions(), "{format} frame {k}");
+                let rgb: Vec<u8> = want
+                    .as_raw()
+                    .chunks_exact(4)
+                    .flat_map(|p| [p[0], p[1], p[2]])
+                    .collect();
+                if format == "png" {
+                    assert!(got.as_raw()[..] == rgb[..], "png pixy{} frame {k}", i + 1);
+                } else {
+                    let diff: f64 = got
+                        .as_raw()
+                        .iter()
+                        .zip(&rgb)
+                        .map(|(a, b)| f64::from(a.abs_diff(*b)))
+                        .sum();
+                    worst = worst.max(diff / rgb.len() as f64);
+                }
+            }
+        }
+        let per_s = bytes.len() as f64 / sc.duration;
+        eprintln!("run.mcap with {format} images: {per_s:.0} bytes per simulated second, mean error {worst:.2}");
+        if format == "jpeg" {
+            assert!(worst < 6.0, "JPEG's mean error per sample {worst}");
+            assert!(per_s < 5.0e6, "{per_s} bytes per simulated second");
+        }
+    }
 }
 
 /// Cameras faster than the controller: every frame is written, not only the one each
@@ -562,7 +627,7 @@ fn picture_of_the_scene_from_the_file() {
     use image::{Rgba, RgbaImage};
     use pixytrack::output::draw::{draw_circle, draw_line, draw_text};
     let tmp = tempfile::tempdir().unwrap();
-    let sc = scenario("camera", 10.0, &[]);
+    let sc = scenario("camera", 10.0, &["output.images=raw"]);
     let out = tmp.path().join("run");
     run_into(&sc, &out);
     let (msgs, _, _) = read(&std::fs::read(out.join(FILE_NAME)).unwrap());

@@ -15,9 +15,9 @@ use std::f64::consts::FRAC_1_SQRT_2;
 
 use foxglove::messages::{
     line_primitive, log, points_annotation, CameraCalibration, CircleAnnotation, Color,
-    CubePrimitive, FrameTransform, FrameTransforms, ImageAnnotations, LinePrimitive, Log, Point2,
-    Point3, PointsAnnotation, Pose as FxPose, Quaternion, RawImage, SceneEntity, SceneUpdate,
-    TextAnnotation, Timestamp, Vector3,
+    CompressedImage, CubePrimitive, FrameTransform, FrameTransforms, ImageAnnotations,
+    LinePrimitive, Log, Point2, Point3, PointsAnnotation, Pose as FxPose, Quaternion, RawImage,
+    SceneEntity, SceneUpdate, TextAnnotation, Timestamp, Vector3,
 };
 use nalgebra::{Isometry3, UnitQuaternion};
 use serde::Serialize;
@@ -175,6 +175,49 @@ pub fn raw_image(t: f64, i: usize, img: &image::RgbaImage) -> RawImage {
         step: 3 * img.width(),
         data: data.into(),
     }
+}
+
+/// `/pixyN/image` with `[output] images = "jpeg"` or `"png"`: a view compressed (alpha
+/// dropped); JPEG at [`crate::config::JPEG_QUALITY`].
+pub fn compressed_image(
+    t: f64,
+    i: usize,
+    img: &image::RgbaImage,
+    format: crate::config::ImageFormat,
+) -> Result<CompressedImage, image::ImageError> {
+    use crate::config::ImageFormat;
+    use image::ImageEncoder as _;
+    let mut rgb = Vec::with_capacity(img.as_raw().len() / 4 * 3);
+    for px in img.as_raw().chunks_exact(4) {
+        rgb.extend_from_slice(&px[..3]);
+    }
+    let (w, h) = img.dimensions();
+    let mut data = Vec::new();
+    let name = match format {
+        ImageFormat::Png => {
+            image::codecs::png::PngEncoder::new(&mut data).write_image(
+                &rgb,
+                w,
+                h,
+                image::ExtendedColorType::Rgb8,
+            )?;
+            "png"
+        }
+        _ => {
+            image::codecs::jpeg::JpegEncoder::new_with_quality(
+                &mut data,
+                crate::config::JPEG_QUALITY,
+            )
+            .write_image(&rgb, w, h, image::ExtendedColorType::Rgb8)?;
+            "jpeg"
+        }
+    };
+    Ok(CompressedImage {
+        timestamp: Some(stamp(t)),
+        frame_id: camera_frame_id(i),
+        data: data.into(),
+        format: name.to_string(),
+    })
 }
 
 /// A grid point (cells) in image pixels of an image of `size` (px), Foxglove's convention

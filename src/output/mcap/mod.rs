@@ -6,7 +6,7 @@
 //!
 //! | topic | schema (encoding) | rate |
 //! |---|---|---|
-//! | `/pixyN/image` | `foxglove.RawImage` (protobuf), `rgb8` | every camera frame |
+//! | `/pixyN/image` | `foxglove.CompressedImage` (protobuf), JPEG or PNG; with `[output] images = "raw"` `foxglove.RawImage`, `rgb8` | every camera frame |
 //! | `/pixyN/calibration` | `foxglove.CameraCalibration` (protobuf) | every camera frame |
 //! | `/pixyN/annotations` | `foxglove.ImageAnnotations` (protobuf) | every camera frame |
 //! | `/pixyN/features` | `pixytrack.Features` (JSON) | every camera frame |
@@ -162,6 +162,8 @@ pub struct McapWriter {
     rig: SensorRig,
     fov_deg: [f64; 2],
     cameras: Option<[CameraChannels; 3]>,
+    /// How the camera views are stored (`[output] images`).
+    images: crate::config::ImageFormat,
     tf: u16,
     scene: u16,
     errors: u16,
@@ -237,11 +239,11 @@ impl McapWriter {
         let cameras = if cameras {
             let mut ch = Vec::new();
             for i in 0..3 {
-                let image = proto(
-                    &mut w,
-                    fx::RawImage::get_schema(),
-                    &topic::camera(i, "image"),
-                )?;
+                let schema = match sc.output.images {
+                    crate::config::ImageFormat::Raw => fx::RawImage::get_schema(),
+                    _ => fx::CompressedImage::get_schema(),
+                };
+                let image = proto(&mut w, schema, &topic::camera(i, "image"))?;
                 let calibration = proto(
                     &mut w,
                     fx::CameraCalibration::get_schema(),
@@ -290,6 +292,7 @@ impl McapWriter {
             rig,
             fov_deg: sc.sensors.fov_deg,
             cameras,
+            images: sc.output.images,
             tf,
             scene,
             errors: json[0],
@@ -382,7 +385,13 @@ impl McapWriter {
         for (i, c) in ch.iter().enumerate() {
             let img = &f.images[i];
             let size = [img.width(), img.height()];
-            self.proto(c.image, f.t, &messages::raw_image(f.t, i, img))?;
+            if self.images == crate::config::ImageFormat::Raw {
+                self.proto(c.image, f.t, &messages::raw_image(f.t, i, img))?;
+            } else {
+                let m = messages::compressed_image(f.t, i, img, self.images)
+                    .map_err(|e| write_err(&self.path, e))?;
+                self.proto(c.image, f.t, &m)?;
+            }
             let cal = messages::calibration(f.t, i, size[0], size[1], self.fov_deg);
             self.proto(c.calibration, f.t, &cal)?;
             let ann = messages::annotations(f.t, &f.features[i], size);
