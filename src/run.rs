@@ -133,6 +133,7 @@ pub fn summarize_online(sim: &Simulation, acc: &MetricsAcc, wall_time: f64) -> S
     s.outcome = sim.outcome().as_str().to_string();
     s.controller_failure = sim.controller_failure().cloned();
     s.warnings = sim.warnings().to_vec();
+    s.controller_log_dropped_bytes = sim.controller_log_dropped();
     if sim.outcome() == crate::sim::Outcome::Lost {
         s.warnings.push(format!(
             "the line was lost: no sensor saw it during the last {} s or more",
@@ -231,7 +232,7 @@ fn summary_of(sc: &Scenario, acc: &MetricsAcc, wall_time: f64, sim_time: f64) ->
         progress: m.progress,
         laps: m.laps,
         time_per_lap: m.time_per_lap,
-        controller_log_dropped_bytes: sim.controller_log_dropped(),
+        controller_log_dropped_bytes: 0,
     }
 }
 
@@ -729,6 +730,7 @@ fn interrupted_before_start(
         video_time: 0.0,
         video_frames: 0,
         mcap: None,
+        ext_columns: Vec::new(),
     })
 }
 
