@@ -114,7 +114,13 @@ impl Obstacle {
 pub const MAX_OBSTACLE_SIZE: f64 = 1000.0;
 
 /// Range checks of `floor.rolling_resistance`, the zones' and `[[floor.obstacles]]`.
-pub(super) fn check(v: &mut super::Validator, f: &super::Floor) {
+/// Lightest movable obstacle, as a fraction of `chassis.mass`. The physics engine's contact
+/// solver is iterative, and a large mass ratio between two bodies in contact is its known
+/// weakness: the light body takes the heavy one's impulses and the plant diverges (a
+/// `mass = 1e-20` obstacle did at 1 ms steps). 1/1000 of the default 20 kg chassis is 20 g.
+pub const MIN_OBSTACLE_MASS_RATIO: f64 = 1.0e-3;
+
+pub(super) fn check(v: &mut super::Validator, f: &super::Floor, chassis_mass: f64) {
     let rr = |v: &mut super::Validator, key: &str, x: f64| {
         if !(x.is_finite() && (0.0..=1.0).contains(&x)) {
             v.fail(
@@ -172,6 +178,19 @@ pub(super) fn check(v: &mut super::Validator, f: &super::Floor) {
             (false, Some(m)) => {
                 v.positive(&format!("{k}.mass"), m);
                 v.max_unit(&format!("{k}.mass"), m, 1.0e6, "kg");
+                let min = MIN_OBSTACLE_MASS_RATIO * chassis_mass;
+                if m.is_finite() && m > 0.0 && chassis_mass.is_finite() && m < min {
+                    v.fail(
+                        &format!("{k}.mass"),
+                        &format!(
+                            "must be at least {} kg, 1/{} of chassis.mass (got {} kg): the \
+                             contact solver cannot push a body much lighter than the robot",
+                            super::validate::num(min),
+                            super::validate::num(1.0 / MIN_OBSTACLE_MASS_RATIO),
+                            super::validate::num(m)
+                        ),
+                    );
+                }
             }
             (true, None) => {}
         }

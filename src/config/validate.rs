@@ -74,6 +74,8 @@ impl Scenario {
         chassis(&mut v, &self.chassis, &self.robot);
         floor(&mut v, &self.floor);
         super::track::check_path_on_floor(&mut v, &self.track, &self.floor);
+        on_floor(&mut v, self);
+        lens_clearance(&mut v, self);
         super::plant::check_physics(&mut v, self);
         render(&mut v, &self.render);
         for (i, f) in self.faults.iter().enumerate() {
@@ -282,6 +284,36 @@ fn sensors(v: &mut Validator, s: &Sensors, t: &Track) {
         }
     }
     super::camera::validate(v, &s.camera, s.fov_deg);
+    pixy(v, &s.pixy);
+}
+
+/// Largest Pixy2 edge distance d, samples (the firmware's edge detector compares pixels at
+/// most this far apart).
+pub const MAX_EDGE_DISTANCE: u32 = 32;
+
+/// `[sensors.pixy]`: an edge distance the detector can use, and a width window some width
+/// can pass (both bounds are exclusive: a kept edge pair is wider than `min_line_width` and
+/// narrower than `max_line_width`).
+fn pixy(v: &mut Validator, p: &crate::vision::PixyParams) {
+    if !(1..=MAX_EDGE_DISTANCE).contains(&p.edge_distance) {
+        v.fail(
+            "sensors.pixy.edge_distance",
+            &format!(
+                "must be 1..{MAX_EDGE_DISTANCE} samples (got {})",
+                p.edge_distance
+            ),
+        );
+    }
+    if u64::from(p.max_line_width) <= u64::from(p.min_line_width) + 1 {
+        v.fail(
+            "sensors.pixy.max_line_width",
+            &format!(
+                "must be at least sensors.pixy.min_line_width + 2 (both are exclusive, so \
+                 no width lies between {} and {})",
+                p.min_line_width, p.max_line_width
+            ),
+        );
+    }
 }
 
 fn plant(v: &mut Validator, p: &PlantConfig, duration: f64, c: &Controller, s: &Sensors) {
@@ -410,6 +442,138 @@ fn floor(v: &mut Validator, f: &Floor) {
         v.fail(
             "floor.image",
             "is empty; expected a PNG, JPEG or GIF file (relative to the scenario file)",
+        );
+    }
+}
+
+/// The robot's start and a circle track lie on the floor `[0, floor.size[0]] x [0,
+/// floor.size[1]]` m (a path track is checked piece by piece in `track.rs`). A floor image
+/// sets its own size, checked when it is read, so these checks then wait for the run's own.
+fn on_floor(v: &mut Validator, sc: &Scenario) {
+    let f = &sc.floor;
+    if f.image.is_some() || !f.size.iter().all(|x| x.is_finite() && *x > 0.0) {
+        return;
+    }
+    let [sx, sy] = f.size;
+    let (x, y) = (sc.robot.start.x, sc.robot.start.y);
+    if x.is_finite() && y.is_finite() && (!(0.0..=sx).contains(&x) || !(0.0..=sy).contains(&y)) {
+        v.fail(
+            "robot.start",
+            &format!(
+                "({}, {}) m is off the floor: it must lie within floor.size = [{}, {}] m \
+                 (x in 0..{}, y in 0..{})",
+                num(x),
+                num(y),
+                num(sx),
+                num(sy),
+                num(sx),
+                num(sy)
+            ),
+        );
+    }
+    let t = &sc.track;
+    if t.shape == super::TrackShape::Circle {
+        let reach = t.radius + 0.5 * t.line_width;
+        let [cx, cy] = t.center;
+        if [cx, cy, reach].iter().all(|x| x.is_finite())
+            && (cx - reach < 0.0 || cy - reach < 0.0 || cx + reach > sx || cy + reach > sy)
+        {
+            v.fail(
+                "track.radius",
+                &format!(
+                    "the circle (centre ({}, {}) m, radius {} m, line {} m wide) reaches \
+                     ({}, {})..({}, {}) m, outside floor.size = [{}, {}] m; enlarge \
+                     floor.size or move track.center",
+                    num(cx),
+                    num(cy),
+                    num(t.radius),
+                    num(t.line_width),
+                    num(cx - reach),
+                    num(cy - reach),
+                    num(cx + reach),
+                    num(cy + reach),
+                    num(sx),
+                    num(sy)
+                ),
+            );
+        }
+    }
+}
+
+/// Largest chassis tilt the lens clearance check considers, degrees (a chassis box whose
+/// corners never reach the floor is checked at this tilt).
+pub const MAX_CLEARANCE_TILT_DEG: f64 = 80.0;
+
+/// The chassis tilt (pitch, roll or both, about the axle midpoint at `axle` m above the
+/// floor, as the plant's 3D robot frame turns) at which the lowest corner of the chassis box
+/// first reaches the floor, radians; at most [`MAX_CLEARANCE_TILT_DEG`].
+pub fn box_touch_tilt(ch: &Chassis, axle: f64) -> f64 {
+    let [l, w, hz] = ch.size;
+    let drop = ch.com_height - 0.5 * hz - axle;
+    let reach = (ch.com_x.abs() + 0.5 * l).hypot(0.5 * w);
+    let max = MAX_CLEARANCE_TILT_DEG.to_radians();
+    // A corner at `reach` out and `drop` above the axle is at
+    // axle + drop cos a - reach sin a above the floor after a tilt `a` towards it.
+    let r = drop.hypot(reach);
+    if !(r > axle) {
+        return max;
+    }
+    ((-axle / r).acos() - reach.atan2(drop)).clamp(0.0, max)
+}
+
+/// Lowest `sensors.height` (m) that keeps every lens above the floor while the chassis tilts
+/// up to [`box_touch_tilt`] in any direction about its axle: `r + (rho sin a - r) / cos a`
+/// for the axle height r (the wheel radius) and the lens farthest from the axle midpoint,
+/// rho m out. Beyond that tilt the chassis box itself is on the floor.
+pub fn min_lens_height(sc: &Scenario) -> f64 {
+    let s = &sc.sensors;
+    let rig = crate::geometry::SensorRig::on_track_arc(
+        s.spacing,
+        sc.track.radius,
+        s.height,
+        s.fov_deg,
+        s.resolution,
+    );
+    let rho = rig
+        .lens
+        .iter()
+        .map(|l| l[0].hypot(l[1]))
+        .fold(0.0, f64::max);
+    let r = sc.robot.wheel_radius;
+    let a = box_touch_tilt(&sc.chassis, r);
+    r + (rho * a.sin() - r) / a.cos()
+}
+
+/// With the 3D plant the chassis pitches and rolls, carrying the cameras with it; a camera
+/// run fails when a lens reaches the floor, so `check` refuses a `sensors.height` below
+/// [`min_lens_height`].
+fn lens_clearance(v: &mut Validator, sc: &Scenario) {
+    if sc.plant.model != super::PlantModel::Rapier || sc.sensors.model != super::SensorModel::Camera
+    {
+        return;
+    }
+    let inputs = [
+        sc.sensors.height,
+        sc.sensors.spacing,
+        sc.track.radius,
+        sc.robot.wheel_radius,
+        sc.chassis.com_height,
+        sc.chassis.com_x,
+    ];
+    if !(inputs.iter().chain(&sc.chassis.size).all(|x| x.is_finite())) {
+        return;
+    }
+    let min = min_lens_height(sc);
+    if min.is_finite() && sc.sensors.height <= min {
+        let tilt = box_touch_tilt(&sc.chassis, sc.robot.wheel_radius).to_degrees();
+        v.fail(
+            "sensors.height",
+            &format!(
+                "must be above {min:.4} m (got {}): a lens must stay above the floor while \
+                 the chassis tilts up to {tilt:.1} degrees about its axle, where the chassis \
+                 box itself reaches the floor",
+                num(sc.sensors.height)
+            ),
         );
     }
 }

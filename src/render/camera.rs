@@ -254,7 +254,8 @@ impl PixyCamera {
         }
         if self.lens[2] <= 0.0 {
             return bad(format!(
-                "camera lens height must be above the floor (> 0 m), got {} m",
+                "camera lens height must be above the floor (> 0 m), got {} m: the chassis' \
+                 tilt brought the lens of sensors.height to the floor; raise sensors.height",
                 self.lens[2]
             ));
         }

@@ -242,3 +242,128 @@ fn an_unknown_camera_sampling_is_refused_with_the_values_allowed() {
         .status
         .success());
 }
+
+#[test]
+fn a_pixy_width_window_no_width_fits_is_refused() {
+    for sets in [
+        [
+            "sensors.pixy.min_line_width=50",
+            "sensors.pixy.max_line_width=20",
+        ],
+        [
+            "sensors.pixy.min_line_width=20",
+            "sensors.pixy.max_line_width=21",
+        ],
+    ] {
+        refused(
+            &check_fig5(&sets),
+            "built-in paper-fig5",
+            "sensors.pixy.max_line_width",
+            "at least sensors.pixy.min_line_width + 2",
+        );
+    }
+    // The narrowest window that keeps a width (21) passes.
+    let out = check_fig5(&[
+        "sensors.pixy.min_line_width=20",
+        "sensors.pixy.max_line_width=22",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn a_pixy_edge_distance_outside_1_to_32_is_refused() {
+    for d in ["0", "33", "4000000000"] {
+        refused(
+            &check_fig5(&[&format!("sensors.pixy.edge_distance={d}")]),
+            "built-in paper-fig5",
+            "sensors.pixy.edge_distance",
+            "must be 1..32 samples",
+        );
+    }
+    for d in ["1", "32"] {
+        let out = check_fig5(&[&format!("sensors.pixy.edge_distance={d}")]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
+#[test]
+fn a_start_off_the_floor_is_refused() {
+    for sets in [
+        ["robot.start.x=-0.5", "robot.start.y=1"],
+        ["robot.start.x=1", "robot.start.y=1e9"],
+    ] {
+        refused(
+            &check_fig5(&sets),
+            "built-in paper-fig5",
+            "robot.start",
+            "is off the floor: it must lie within floor.size",
+        );
+    }
+}
+
+#[test]
+fn a_circle_track_off_the_floor_is_refused() {
+    refused(
+        &check_fig5(&["track.center=[0.5, 0.5]"]),
+        "built-in paper-fig5",
+        "track.radius",
+        "outside floor.size",
+    );
+    refused(
+        &check_fig5(&["track.radius=1000"]),
+        "built-in paper-fig5",
+        "track.radius",
+        "outside floor.size",
+    );
+}
+
+#[test]
+fn a_lens_the_chassis_tilt_brings_to_the_floor_is_refused() {
+    // Issue 26 item 11: 0.01 m passed `check` and the run failed at the first pitch.
+    let line = refused(
+        &check_fig5(&["sensors.height=0.01"]),
+        "built-in paper-fig5",
+        "sensors.height",
+        "a lens must stay above the floor while the chassis tilts",
+    );
+    assert!(line.contains("must be above 0.0"), "{line}");
+    // The kinematic plant does not tilt: the same height is a valid scenario there.
+    let out = check_fig5(&["sensors.height=0.01", "plant.model=\"kinematic\""]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn a_movable_obstacle_far_lighter_than_the_robot_is_refused() {
+    let obstacle = |m: &str| {
+        format!(
+            "floor.obstacles=[{{shape = \"box\", center = [3.5, 3.5], size = [0.2, 0.2], \
+             height = 0.1, fixed = false, mass = {m}}}]"
+        )
+    };
+    for m in ["1e-20", "0.0199"] {
+        refused(
+            &check_fig5(&[&obstacle(m)]),
+            "built-in paper-fig5",
+            "floor.obstacles[0].mass",
+            "must be at least 0.02 kg, 1/1000 of chassis.mass",
+        );
+    }
+    let out = check_fig5(&[&obstacle("0.02")]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
