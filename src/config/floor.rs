@@ -166,6 +166,27 @@ pub(crate) fn check_barcodes(
                 ),
             ));
         }
+        // The bar field (`size` square, turned by `yaw_deg`) lies wholly on the floor: a code
+        // whose centre is near an edge would be painted in part, or mostly not at all.
+        let yaw = b.yaw_deg.to_radians();
+        let half = 0.5 * b.size * (yaw.cos().abs() + yaw.sin().abs());
+        if half.is_finite() {
+            for (j, c) in b.center.iter().enumerate() {
+                if *c - half < 0.0 || *c + half > floor.size[j] {
+                    return Err((
+                        format!("{k}.center"),
+                        format!(
+                            "puts the code partly off the floor: its bar field reaches {:.3}..{:.3} m \
+                             in {}, outside 0..{} m (floor.size)",
+                            c - half,
+                            c + half,
+                            ["x", "y"][j],
+                            floor.size[j]
+                        ),
+                    ));
+                }
+            }
+        }
     }
     for (i, f) in faults.iter().enumerate() {
         if let super::FaultKind::BarcodeSmudge { barcode, .. } = f.kind {
@@ -254,6 +275,27 @@ mod tests {
             assert!(e.contains(key) && e.contains(allowed), "{body}: {e}");
             assert!(e.starts_with("t.toml"), "{e}");
         }
+    }
+
+    #[test]
+    fn a_barcode_partly_off_the_floor_is_refused() {
+        // Default floor 4 x 4 m, default bar field 0.08 m: its centre must be 0.04 m in.
+        for c in ["[0.01, 2.0]", "[2.0, 3.99]", "[4.0, 2.0]"] {
+            let e = err(&format!("[[floor.barcodes]]\ncenter = {c}\ncode = 1\n"));
+            assert!(
+                e.contains("floor.barcodes[0].center") && e.contains("partly off the floor"),
+                "{c}: {e}"
+            );
+        }
+        // Turned by 45 degrees it reaches 0.0566 m from its centre.
+        let turned =
+            |x: f64| format!("[[floor.barcodes]]\ncenter = [{x}, 2.0]\ncode = 1\nyaw_deg = 45\n");
+        assert!(err(&turned(0.05)).contains("partly off the floor"));
+        assert_eq!(err(&turned(0.06)), "");
+        assert_eq!(
+            err("[[floor.barcodes]]\ncenter = [0.04, 3.96]\ncode = 1\n"),
+            ""
+        );
     }
 
     #[test]

@@ -137,6 +137,16 @@ pub(crate) fn place_barcodes(sc: &mut super::Scenario) -> Result<(), super::Inva
                 "give either center or at_s, not both",
             ));
         }
+        if !route.closed() && !(0.0..=route.length()).contains(&s) {
+            return Err(super::InvalidKey::new(
+                &key,
+                &format!(
+                    "must lie on the open route: 0..{} m, its length (got {} m)",
+                    super::validate::num(route.length()),
+                    super::validate::num(s)
+                ),
+            ));
+        }
         let (p, heading, _) = route.at(s);
         b.center = p;
         b.yaw_deg += heading.to_degrees() - 90.0;
@@ -246,5 +256,55 @@ mod tests {
         );
         let e = refusal("[track]\npath = \"M 1 1 H 3\"\n");
         assert!(e.contains("track.path") && e.contains("shape"), "{e}");
+    }
+
+    #[test]
+    fn far_curve_control_points_and_flat_arcs_are_refused() {
+        let path = |d: &str| format!("[track]\nshape = \"path\"\npath = \"{d}\"\nclosed = false\n");
+        // 1e15 was refused and 1e300 drew the chord in silence: both are refused now.
+        for d in [
+            "M 1 1 Q 1e300 1e300 3 1",
+            "M 1 1 Q 1e15 1e15 3 1",
+            "M 1 1 C 1 1 2e4 1 3 1",
+        ] {
+            let e = refusal(&path(d));
+            assert!(
+                e.contains("track.path") && e.contains("must be within 10000 m"),
+                "{d}: {e}"
+            );
+        }
+        let e = refusal(&path("M 1 1 A 1e300 1e300 0 0 1 3 1"));
+        assert!(
+            e.contains("track.path") && e.contains("arc radii must be at most 1000000 m"),
+            "{e}"
+        );
+        assert!(!e.contains("draws nothing"), "{e}");
+        // A control point off the floor but near is fine: the curve stays on it.
+        Scenario::parse(&path("M 1 1 Q 2 5 3 1"), "t.toml", &[]).unwrap();
+        Scenario::parse(&path("M 1 1 A 1e5 1e5 0 0 1 3 1"), "t.toml", &[]).unwrap();
+    }
+
+    #[test]
+    fn a_barcode_past_the_end_of_an_open_route_is_refused() {
+        let open = "[track]\nshape = \"path\"\npath = \"M 1 1 H 3\"\nclosed = false\n";
+        let code = |s: &str| format!("{open}[[floor.barcodes]]\nat_s = {s}\ncode = 3\n");
+        for s in ["2.5", "-0.1"] {
+            let e = refusal(&code(s));
+            assert!(
+                e.contains("floor.barcodes[0].at_s") && e.contains("0..2 m, its length"),
+                "{s}: {e}"
+            );
+        }
+        let sc = Scenario::parse(&code("2.0"), "t.toml", &[]).unwrap();
+        assert_eq!(sc.floor.barcodes[0].center, [3.0, 1.0]);
+        // On a loop the distance wraps: 8.5 m along a loop of 8 m is 0.5 m along it.
+        let closed = "[track]\nshape = \"path\"\npath = \"M 1 1 H 3 V 3 H 1 Z\"\n";
+        let sc = Scenario::parse(
+            &format!("{closed}[[floor.barcodes]]\nat_s = 8.5\ncode = 3\n"),
+            "t.toml",
+            &[],
+        )
+        .unwrap();
+        assert_eq!(sc.floor.barcodes[0].center, [1.5, 1.0]);
     }
 }

@@ -26,6 +26,15 @@ pub const FLATTEN_TOLERANCE: f64 = 1e-4;
 /// closed route, between its end and its start), m.
 pub const JOIN_TOLERANCE: f64 = 1e-3;
 
+/// Largest coordinate of a path point or curve control point, either axis, m (10 km: far
+/// beyond any floor, and small enough that a curve flattens to within
+/// [`FLATTEN_TOLERANCE`]; a control point at 1e300 m flattened to the chord).
+pub const MAX_COORD: f64 = 1.0e4;
+
+/// Largest arc radius, m. An arc flatter than this is a straight line within
+/// [`FLATTEN_TOLERANCE`] over any floor; radii near 1e300 m made the arc draw nothing.
+pub const MAX_ARC_RADIUS: f64 = 1.0e6;
+
 /// The path commands [`PathShape::parse`] accepts, for error messages.
 pub const ALLOWED_COMMANDS: &str = "SVG path commands M L H V C S Q T A Z (upper case absolute, \
 lower case relative) with numbers in metres in {G}, starting with M";
@@ -417,10 +426,18 @@ impl PathShape {
                 }
             };
             let check = |p: kurbo::Point| -> Result<(), PathError> {
-                if p.x.is_finite() && p.y.is_finite() {
-                    Ok(())
-                } else {
+                if !(p.x.is_finite() && p.y.is_finite()) {
                     Err(PathError::at(here, "coordinates must be finite numbers"))
+                } else if p.x.abs().max(p.y.abs()) > MAX_COORD {
+                    Err(PathError::at(
+                        here,
+                        format!(
+                            "coordinates (control points too) must be within {MAX_COORD} m \
+                             of the origin"
+                        ),
+                    ))
+                } else {
+                    Ok(())
                 }
             };
             let mut pieces = Vec::new();
@@ -524,6 +541,15 @@ impl PathShape {
                     check(p)?;
                     if !(rx.is_finite() && ry.is_finite() && x_axis_rotation.is_finite()) {
                         return Err(PathError::at(here, "arc radii must be finite numbers"));
+                    }
+                    if rx.abs().max(ry.abs()) > MAX_ARC_RADIUS {
+                        return Err(PathError::at(
+                            here,
+                            format!(
+                                "arc radii must be at most {MAX_ARC_RADIUS} m (got {rx}, {ry}); \
+                                 an arc that flat is a straight line: use L"
+                            ),
+                        ));
                     }
                     arc_pieces(
                         pos,
