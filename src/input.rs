@@ -173,8 +173,28 @@ pub fn decode_frame(path: &Path, bytes: &[u8], resize: bool) -> Result<Frame, In
                 source: e,
             })
     };
-    let (width, height) = reader()?.into_dimensions().map_err(decode_err)?;
+    let r = reader()?;
+    let format = r.format();
+    let (width, height) = r.into_dimensions().map_err(decode_err)?;
     let size = [width, height];
+    let decoded_bytes = u64::from(width) * u64::from(height) * 4;
+    if decoded_bytes > MAX_IMAGE_DECODED_BYTES {
+        return Err(InputError::Decode {
+            path: path.to_path_buf(),
+            msg: format!(
+                "{width} x {height} px would take {decoded_bytes} bytes decoded, over the limit \
+                 of {MAX_IMAGE_DECODED_BYTES} bytes (8192 x 8192 px of RGBA)"
+            ),
+        });
+    }
+    if format == Some(image::ImageFormat::Gif) && gif_frames(bytes) > 1 {
+        return Err(InputError::Decode {
+            path: path.to_path_buf(),
+            msg: "an animated GIF: extract takes one frame per file (split the animation \
+                  into one image per frame)"
+                .to_string(),
+        });
+    }
     let resized = size != FRAME_SIZE;
     if resized && !resize {
         return Err(InputError::FrameSize {
@@ -199,8 +219,28 @@ pub fn decode_frame(path: &Path, bytes: &[u8], resize: bool) -> Result<Frame, In
     })
 }
 
-/// Reads an image file within [`MAX_IMAGE_BYTES`] and decodes it with [`decode_frame`].
+/// Frames of a GIF, counted up to 2 (0 when it does not decode: the decoder reports that).
+fn gif_frames(bytes: &[u8]) -> usize {
+    use image::AnimationDecoder as _;
+    match image::codecs::gif::GifDecoder::new(std::io::Cursor::new(bytes)) {
+        Ok(d) => d.into_frames().take(2).count(),
+        Err(_) => 0,
+    }
+}
+
+/// Reads an image file within [`MAX_IMAGE_BYTES`] and decodes it with [`decode_frame`]. Only
+/// a regular file is read: a pipe with no writer would block for ever, a device never ends.
 pub fn read_frame(path: &Path, resize: bool) -> Result<Frame, InputError> {
+    let io = |source| InputError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if !meta.is_file() {
+        return Err(io(std::io::Error::other(
+            "not a regular file (a folder, pipe, socket or device); extract reads image files",
+        )));
+    }
     let bytes = read_capped(path, MAX_IMAGE_BYTES, "an image file")?;
     decode_frame(path, &bytes, resize)
 }
@@ -266,5 +306,83 @@ mod tests {
         }
         let e = decode_frame(p, b"not an image", true).unwrap_err();
         assert!(matches!(e, InputError::Decode { .. }), "{e}");
+    }
+
+    /// CRC-32 of PNG chunks (ISO 3309), for patching a header.
+    fn crc32(data: &[u8]) -> u32 {
+        let mut c = 0xffff_ffffu32;
+        for &b in data {
+            c ^= u32::from(b);
+            for _ in 0..8 {
+                c = if c & 1 != 0 {
+                    0xedb8_8320 ^ (c >> 1)
+                } else {
+                    c >> 1
+                };
+            }
+        }
+        !c
+    }
+
+    #[test]
+    fn a_huge_image_is_refused_naming_the_limit() {
+        // A small PNG whose header claims 20000 x 20000 px: the limit is found from the header.
+        let mut b = png(316, 208);
+        b[16..20].copy_from_slice(&20000u32.to_be_bytes());
+        b[20..24].copy_from_slice(&20000u32.to_be_bytes());
+        let crc = crc32(&b[12..29]);
+        b[29..33].copy_from_slice(&crc.to_be_bytes());
+        let msg = decode_frame(Path::new("huge.png"), &b, true)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("20000 x 20000 px")
+                && msg.contains(&format!("limit of {MAX_IMAGE_DECODED_BYTES} bytes"))
+                && msg.contains("8192 x 8192"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn an_animated_gif_is_refused_and_a_still_one_read() {
+        let gif = |n: usize| {
+            let mut out = Vec::new();
+            {
+                let mut enc = image::codecs::gif::GifEncoder::new(&mut out);
+                for i in 0..n {
+                    let img = image::RgbaImage::from_pixel(
+                        316,
+                        208,
+                        image::Rgba([10, 20 * i as u8, 30, 255]),
+                    );
+                    enc.encode_frame(image::Frame::new(img)).unwrap();
+                }
+            }
+            out
+        };
+        let p = Path::new("anim.gif");
+        let msg = decode_frame(p, &gif(3), false).unwrap_err().to_string();
+        assert!(
+            msg.contains("anim.gif") && msg.contains("an animated GIF"),
+            "{msg}"
+        );
+        assert!(decode_frame(p, &gif(1), false).is_ok());
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_pipe_with_no_writer_is_refused_at_once() {
+        let dir = tempfile::tempdir().unwrap();
+        let fifo = dir.path().join("frame.png");
+        let ok = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success();
+        assert!(ok, "mkfifo failed");
+        let t0 = std::time::Instant::now();
+        let msg = read_frame(&fifo, false).unwrap_err().to_string();
+        assert!(msg.contains("not a regular file"), "{msg}");
+        assert!(t0.elapsed().as_secs_f64() < 5.0);
     }
 }

@@ -109,8 +109,19 @@ pub fn execute_frames(a: &FramesArgs) -> anyhow::Result<ExitCode> {
     if !(0.0..=1.0).contains(&set.max_fraction) {
         anyhow::bail!("--max-fraction {}: must be within 0..1", set.max_fraction);
     }
-    std::fs::create_dir_all(&set.golden)
-        .with_context(|| format!("creating {}", set.golden.display()))?;
+    if mode == GoldenMode::Check && !set.golden.is_dir() {
+        anyhow::bail!(
+            "--golden {}: no such folder of golden images; write them first with \
+             `pixytrack frames update {} --golden {}`",
+            set.golden.display(),
+            set.scenario,
+            set.golden.display()
+        );
+    }
+    if mode == GoldenMode::Update {
+        std::fs::create_dir_all(&set.golden)
+            .with_context(|| format!("creating {}", set.golden.display()))?;
+    }
     let frames = render_frames(&sc, &set.at, adapter)?;
     let refs: Vec<(&str, &image::RgbaImage)> =
         frames.iter().map(|(n, i)| (n.as_str(), i)).collect();

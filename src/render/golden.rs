@@ -92,9 +92,21 @@ impl Outcome {
     pub fn summary(&self) -> String {
         if self.status == Status::Missing {
             let mut s = format!(
-                "{}: Missing: golden {} does not exist (regenerate with {UPDATE_ENV}=1)",
+                "{}: Missing: golden {} does not exist (write it with `pixytrack frames \
+                 update`, or {UPDATE_ENV}=1 in the tests)",
                 self.name,
                 self.golden.display()
+            );
+            if let Some(p) = &self.actual_path {
+                s.push_str(&format!("; actual: {}", p.display()));
+            }
+            return s;
+        }
+        let other_size = self.golden_size.filter(|g| *g != self.actual_size);
+        if let (Some(g), Status::Fail) = (other_size, &self.status) {
+            let mut s = format!(
+                "{}: Fail: the frame is {} x {} px but the golden {} x {} px (no pixel compared)",
+                self.name, self.actual_size[0], self.actual_size[1], g[0], g[1]
             );
             if let Some(p) = &self.actual_path {
                 s.push_str(&format!("; actual: {}", p.display()));
@@ -110,11 +122,6 @@ impl Outcome {
             self.total_pixels,
             100.0 * self.fraction
         );
-        if let (Some(g), Status::Fail) = (self.golden_size, &self.status) {
-            if g != self.actual_size {
-                s.push_str(&format!("; size {:?} vs golden {:?}", self.actual_size, g));
-            }
-        }
         if let Some(p) = &self.actual_path {
             s.push_str(&format!("; actual: {}", p.display()));
         }
@@ -410,7 +417,12 @@ mod tests {
         update(&gradient(10, 10), &golden).unwrap();
         let out = compare(&gradient(10, 11), &golden, &Tolerance::default()).unwrap();
         assert_eq!(out.status, Status::Fail);
-        assert!(out.summary().contains("size"));
+        let s = out.summary();
+        assert!(
+            s.contains("the frame is 10 x 11 px but the golden 10 x 10 px")
+                && !s.contains("max diff"),
+            "{s}"
+        );
     }
 
     #[test]

@@ -257,6 +257,22 @@ fn frames(verb: &str, golden: &std::path::Path, extra: &[&str]) -> std::process:
 }
 
 #[test]
+fn frames_check_without_goldens_suggests_frames_update_and_creates_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let golden = dir.path().join("goldens");
+    let st = frames("check", &golden, &[]);
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success(), "{err}");
+    assert!(
+        err.contains("no such folder of golden images")
+            && err.contains("pixytrack frames update paper-fig5 --golden"),
+        "{err}"
+    );
+    assert!(!err.contains("UPDATE_GOLDEN"), "{err}");
+    assert!(!golden.exists(), "frames check created the golden folder");
+}
+
+#[test]
 fn frames_check_passes_on_the_same_scenario_and_fails_on_a_changed_one() {
     let dir = tempfile::tempdir().unwrap();
     let golden = dir.path().join("golden");
