@@ -140,7 +140,7 @@ pub(crate) fn place_barcodes(sc: &mut super::Scenario) -> Result<(), super::Inva
         if !route.closed() && !(0.0..=route.length()).contains(&s) {
             return Err(super::InvalidKey::new(
                 &key,
-                &format!(
+                format!(
                     "must lie on the open route: 0..{} m, its length (got {} m)",
                     super::validate::num(route.length()),
                     super::validate::num(s)

@@ -515,7 +515,7 @@ pub fn box_touch_tilt(ch: &Chassis, axle: f64) -> f64 {
     // A corner at `reach` out and `drop` above the axle is at
     // axle + drop cos a - reach sin a above the floor after a tilt `a` towards it.
     let r = drop.hypot(reach);
-    if !(r > axle) {
+    if r.is_nan() || r <= axle {
         return max;
     }
     ((-axle / r).acos() - reach.atan2(drop)).clamp(0.0, max)
