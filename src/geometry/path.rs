@@ -546,7 +546,7 @@ impl PathShape {
                         return Err(PathError::at(
                             here,
                             format!(
-                                "arc radii must be at most {MAX_ARC_RADIUS} m (got {rx}, {ry}); \
+                                "arc radii must be at most {MAX_ARC_RADIUS} m (got {rx:e}, {ry:e}); \
                                  an arc that flat is a straight line: use L"
                             ),
                         ));

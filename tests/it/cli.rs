@@ -560,7 +560,20 @@ fn run_exit_statuses_tell_the_robot_from_the_controller() {
                 .unwrap();
         s["outcome"].as_str().unwrap().to_string()
     };
-    let off_floor = ["--set", "duration=6", "--set", "floor.size=[2.0, 1.0]"];
+    // A floor smaller than the track is refused by check now; a robot that starts at the
+    // floor's edge with near-zero gains drives off it.
+    let off_floor = [
+        "--set",
+        "duration=6",
+        "--set",
+        "robot.start.x=0.05",
+        "--set",
+        "robot.start.y=2.0",
+        "--set",
+        "robot.start.theta_deg=0",
+        "--set",
+        "controller.gains=[1e-6, 1e-6, 1e-6]",
+    ];
     let failing = [
         "--set",
         "controller.kind=external",
