@@ -90,17 +90,22 @@ fn whole_and_three_merged_shards_are_identical() {
 fn a_failing_run_is_a_row() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    // On a floor of 2 m x 1 m the robot starting at (1.8, 0.8) drives off it: that run ends
-    // cleanly as `left_floor` and the sweep goes on. Array values sweep whole arrays.
-    let text = "scenario = \"paper-fig5\"\nset = [\"duration=5\"]\n[[param]]\nkey = \"floor.size\"\nvalues = [[4.0, 4.0], [2.0, 1.0]]\n";
+    // Starting at the floor's edge, the robot with near-zero gains drives off it: that run
+    // ends cleanly as `left_floor` and the sweep goes on. Array values sweep whole arrays.
+    // (A floor smaller than the track, the earlier way off it, is refused by check now.)
+    let text = "scenario = \"paper-fig5\"\nset = [\"duration=5\", \"plant.model=kinematic\", \"sensors.model=truth\", \"robot.start.x=0.05\", \"robot.start.y=2.0\", \"robot.start.theta_deg=0\"]\n[[param]]\nkey = \"controller.gains\"\nvalues = [[0.01, 0.5, 1.0], [1e-6, 1e-6, 1e-6]]\n";
     std::fs::write(d.join("s.toml"), text).unwrap();
     run_ok(&["sweep", "s.toml", "--out", "o", "-q"], d);
     let csv = std::fs::read_to_string(d.join("o/sweep.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().collect();
     assert_eq!(rows.len(), 3);
-    assert!(rows[1].starts_with("0,\"[4.0, 4.0]\",ok,"), "{}", rows[1]);
     assert!(
-        rows[2].starts_with("1,\"[2.0, 1.0]\",left_floor,0,"),
+        rows[1].starts_with("0,\"[0.01, 0.5, 1.0]\",ok,"),
+        "{}",
+        rows[1]
+    );
+    assert!(
+        rows[2].starts_with("1,\"[") && rows[2].contains("]\",left_floor,0,"),
         "{}",
         rows[2]
     );
