@@ -145,7 +145,7 @@ mod tests {
     fn floor_texture_limit_matches_the_floor_builder() {
         // Just inside the limit: 16.38 m square at 1 mm is 16380^2 texels.
         assert!(scene(&with(&["floor.size=[16.38, 16.38]"])).is_ok());
-        for size in ["[40, 40]", "[1e9, 1e9]", "[300, 1]"] {
+        for size in ["[40, 40]", "[1e9, 1e9]", "[300, 3.5]"] {
             let e = scene(&with(&[&format!("floor.size={size}")])).unwrap_err();
             assert_eq!(e.key, "floor.size", "{size}");
             assert!(e.msg.contains("268.4 m^2"), "{}", e.msg);
