@@ -257,6 +257,22 @@ fn frames(verb: &str, golden: &std::path::Path, extra: &[&str]) -> std::process:
 }
 
 #[test]
+fn frames_check_without_goldens_suggests_frames_update_and_creates_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let golden = dir.path().join("goldens");
+    let st = frames("check", &golden, &[]);
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success(), "{err}");
+    assert!(
+        err.contains("no such folder of golden images")
+            && err.contains("pixytrack frames update paper-fig5 --golden"),
+        "{err}"
+    );
+    assert!(!err.contains("UPDATE_GOLDEN"), "{err}");
+    assert!(!golden.exists(), "frames check created the golden folder");
+}
+
+#[test]
 fn frames_check_passes_on_the_same_scenario_and_fails_on_a_changed_one() {
     let dir = tempfile::tempdir().unwrap();
     let golden = dir.path().join("golden");
@@ -544,7 +560,20 @@ fn run_exit_statuses_tell_the_robot_from_the_controller() {
                 .unwrap();
         s["outcome"].as_str().unwrap().to_string()
     };
-    let off_floor = ["--set", "duration=6", "--set", "floor.size=[2.0, 1.0]"];
+    // A floor smaller than the track is refused by check now; a robot that starts at the
+    // floor's edge with near-zero gains drives off it.
+    let off_floor = [
+        "--set",
+        "duration=6",
+        "--set",
+        "robot.start.x=0.05",
+        "--set",
+        "robot.start.y=2.0",
+        "--set",
+        "robot.start.theta_deg=0",
+        "--set",
+        "controller.gains=[1e-6, 1e-6, 1e-6]",
+    ];
     let failing = [
         "--set",
         "controller.kind=external",
