@@ -134,7 +134,6 @@ pub fn summarize_online(sim: &Simulation, acc: &MetricsAcc, wall_time: f64) -> S
     s.controller_failure = sim.controller_failure().cloned();
     s.controller_log_dropped_bytes = sim.controller_log_dropped();
     s.warnings = sim.warnings().to_vec();
-    s.controller_log_dropped_bytes = sim.controller_log_dropped();
     if sim.outcome() == crate::sim::Outcome::Lost {
         s.warnings.push(format!(
             "the line was lost: no sensor saw it during the last {} s or more",
