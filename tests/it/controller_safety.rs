@@ -14,16 +14,7 @@ use std::time::{Duration, Instant};
 use pixytrack::config::Scenario;
 use pixytrack::run::{run, RunOptions};
 
-fn have_python(test: &str) -> bool {
-    let ok = Command::new("python3")
-        .arg("--version")
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        crate::skip::cannot_run(test, "python3 is not installed");
-    }
-    ok
-}
+use crate::skip::have_python;
 
 fn python_dir() -> String {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -42,30 +33,14 @@ fn marker(tag: &str) -> String {
     format!("pixytrack-survivor-{tag}-{}-{nanos}", std::process::id())
 }
 
-/// Pids of the live processes whose command line holds `marker`.
-fn with_marker(marker: &str) -> Vec<i32> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Some(pid) = e.file_name().to_str().and_then(|n| n.parse::<i32>().ok()) else {
-            continue;
-        };
-        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
-            if String::from_utf8_lossy(&cmd).contains(marker) {
-                out.push(pid);
-            }
-        }
-    }
-    out
-}
-
 /// Asserts that no process with `marker` is left (allowing a moment for the kernel to
 /// finish the ones being killed), then kills any that are, so a failing test leaves none.
 fn assert_no_survivors(marker: &str, what: &str) {
     let t0 = Instant::now();
-    let mut left = with_marker(marker);
+    let mut left = crate::skip::marked_processes(marker);
     while !left.is_empty() && t0.elapsed() < Duration::from_secs(5) {
         std::thread::sleep(Duration::from_millis(50));
-        left = with_marker(marker);
+        left = crate::skip::marked_processes(marker);
     }
     for p in &left {
         let _ = Command::new("kill")

@@ -16,17 +16,7 @@ fn example() -> PathBuf {
     root().join("examples/controllers/pid.py")
 }
 
-/// Whether `python3` runs here (CI installs it; elsewhere the Python tests are skipped).
-fn have_python(test: &str) -> bool {
-    let ok = Command::new("python3")
-        .arg("--version")
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        crate::skip::cannot_run(test, "python3 is not installed");
-    }
-    ok
-}
+use crate::skip::have_python;
 
 fn scenario(name: &str, sets: &[String]) -> Scenario {
     Scenario::builtin(name, sets).unwrap()

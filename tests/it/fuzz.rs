@@ -748,22 +748,6 @@ fn controller_case(
     )
 }
 
-/// Live processes whose command line holds `marker`.
-fn marked(marker: &str) -> Vec<i32> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Some(pid) = e.file_name().to_str().and_then(|n| n.parse::<i32>().ok()) else {
-            continue;
-        };
-        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
-            if String::from_utf8_lossy(&cmd).contains(marker) {
-                out.push(pid);
-            }
-        }
-    }
-    out
-}
-
 #[test]
 fn fuzz_controller_programs() {
     let python = std::process::Command::new("python3")
@@ -868,10 +852,10 @@ fn fuzz_controller_programs() {
                     ));
                 }
                 let t1 = Instant::now();
-                let mut left = marked(&marker);
+                let mut left = crate::skip::marked_processes(&marker);
                 while !left.is_empty() && t1.elapsed() < Duration::from_secs(5) {
                     std::thread::sleep(Duration::from_millis(50));
-                    left = marked(&marker);
+                    left = crate::skip::marked_processes(&marker);
                 }
                 if !left.is_empty() {
                     for p in &left {

@@ -76,12 +76,7 @@ fn the_online_summary_equals_the_summary_of_all_rows() {
 #[test]
 fn a_failed_rerun_keeps_the_previous_results() {
     let tmp = tempfile::tempdir().unwrap();
-    let out = tmp.path().join("run");
-    let opts = RunOptions {
-        out_dir: Some(out.clone()),
-        plots: true,
-        ..RunOptions::in_memory()
-    };
+    let (out, opts) = folder_with_plots(tmp.path());
     run(&kinematic_truth(2.0), &opts, |_| {}).unwrap();
     let files = [
         "log.csv",
@@ -120,6 +115,17 @@ fn a_failed_rerun_keeps_the_previous_results() {
 }
 
 /// The bytes of `files` under `dir`.
+/// The folder `run` under `tmp` and options that write a run with its plots there.
+fn folder_with_plots(tmp: &std::path::Path) -> (std::path::PathBuf, RunOptions) {
+    let out = tmp.join("run");
+    let opts = RunOptions {
+        out_dir: Some(out.clone()),
+        plots: true,
+        ..RunOptions::in_memory()
+    };
+    (out, opts)
+}
+
 fn read_all(dir: &std::path::Path, files: &[&str]) -> Vec<Vec<u8>> {
     files
         .iter()
@@ -194,12 +200,7 @@ fn a_planted_link_in_the_output_folder_is_never_followed() {
 #[test]
 fn a_rerun_that_fails_at_its_commit_leaves_the_earlier_run_whole() {
     let tmp = tempfile::tempdir().unwrap();
-    let out = tmp.path().join("run");
-    let opts = RunOptions {
-        out_dir: Some(out.clone()),
-        plots: true,
-        ..RunOptions::in_memory()
-    };
+    let (out, opts) = folder_with_plots(tmp.path());
     run(&kinematic_truth(1.0), &opts, |_| {}).unwrap();
     let files = [
         "log.csv",
