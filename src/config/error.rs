@@ -168,6 +168,16 @@ pub fn syntax_message(text: &str, e: &toml::de::Error) -> String {
     )
 }
 
+/// A number as messages show it: plain (`40`, `0.01`) unless very large or very small, then
+/// with an exponent (`1e308`, not 309 digits).
+pub fn num(x: f64) -> String {
+    if x.is_finite() && x != 0.0 && !(1.0e-4..1.0e6).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

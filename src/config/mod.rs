@@ -36,6 +36,7 @@ mod validate;
 pub use builtin::BUILTIN_SCENARIOS;
 pub use camera::{CameraConfig, CameraModel, CameraParams, Mount, REFERENCE_EXPOSURE_MS};
 pub use controller::{Controller, ControllerKind, Pixy2Link, Switching, PID_DEFAULT_GAINS};
+pub(crate) use error::num;
 pub use error::{ConfigError, InvalidKey};
 pub use estimator::{Calibration, CircleFit, EstimatorConfig, HeadingSource};
 pub use faults::{line_place_s, Fault, FaultKind, OcclusionShape, SensorSel};
@@ -50,7 +51,7 @@ pub use robot::{Robot, Start};
 pub use scenario::{source_label, Scenario};
 pub use sensors::{SensorModel, Sensors};
 pub use track::{Track, TrackShape};
-pub(crate) use validate::{num, Validator};
+pub(crate) use validate::Validator;
 pub use validate::{
     MAX_DURATION, MAX_GAIN, MAX_GLARE_RADIUS, MAX_NAME_BYTES, MAX_START_THETA_DEG, MAX_TRACK_RADIUS,
 };

@@ -185,9 +185,9 @@ pub(super) fn check(v: &mut super::Validator, f: &super::Floor, chassis_mass: f6
                         &format!(
                             "must be at least {} kg, 1/{} of chassis.mass (got {} kg): the \
                              contact solver cannot push a body much lighter than the robot",
-                            super::validate::num(min),
-                            super::validate::num(1.0 / MIN_OBSTACLE_MASS_RATIO),
-                            super::validate::num(m)
+                            super::error::num(min),
+                            super::error::num(1.0 / MIN_OBSTACLE_MASS_RATIO),
+                            super::error::num(m)
                         ),
                     );
                 }

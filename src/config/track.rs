@@ -142,8 +142,8 @@ pub(crate) fn place_barcodes(sc: &mut super::Scenario) -> Result<(), super::Inva
                 &key,
                 format!(
                     "must lie on the open route: 0..{} m, its length (got {} m)",
-                    super::validate::num(route.length()),
-                    super::validate::num(s)
+                    super::error::num(route.length()),
+                    super::error::num(s)
                 ),
             ));
         }

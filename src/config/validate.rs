@@ -7,6 +7,7 @@
 
 use std::path::Path;
 
+use super::error::num;
 use super::error::InvalidKey;
 use super::{
     Chassis, Controller, Fault, FaultKind, Floor, Motors, PlantConfig, RenderConfig, Robot,
@@ -721,16 +722,6 @@ fn fault(v: &mut Validator, i: usize, f: &Fault, track: &Track) {
             v.non_negative(&format!("{k}.level"), *level);
             v.max(&format!("{k}.level"), *level, 10.0);
         }
-    }
-}
-
-/// A number as messages show it: plain (`40`, `0.01`) unless very large or very small, then
-/// with an exponent (`1e308`, not 309 digits).
-pub fn num(x: f64) -> String {
-    if x.is_finite() && x != 0.0 && !(1.0e-4..1.0e6).contains(&x.abs()) {
-        format!("{x:e}")
-    } else {
-        format!("{x}")
     }
 }
 

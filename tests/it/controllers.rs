@@ -3,7 +3,6 @@
 //! Pixy2 API calls, and every way it can fail ends the run with `controller_failed`.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use pixytrack::config::Scenario;
 use pixytrack::run::{run, RunOptions};
