@@ -636,7 +636,10 @@ fn controller_case(
                 let n = r.gen_range(1_000..300_000);
                 (
                     format!("{n} bytes of stderr a tick"),
-                    format!("read h; while read t; do head -c {n} /dev/zero | tr '\\0' x >&2; echo '{REPLY}'; done"),
+                    // The flood is made once, then written by the shell's own printf each
+                    // tick: two processes spawned per tick made the reply miss a short
+                    // timeout on a loaded machine, with the drain working.
+                    format!("s=$(head -c {n} /dev/zero | tr '\\0' x); read h; while read t; do printf '%s' \"$s\" >&2; echo '{REPLY}'; done"),
                     Some("ok"),
                 )
             }
@@ -776,7 +779,13 @@ fn fuzz_controller_programs() {
                 let mut r = rng(7, case);
                 let marker = format!("pixytrack-fuzz-{}-{case}-x", std::process::id());
                 let (kind, cmd, want, name) = controller_case(&mut r, case, &marker, python);
-                let timeout_ms = r.gen_range(100..400);
+                // A short timeout where the program must fail by it; a longer one where it
+                // must keep up, so that a loaded machine does not turn an `ok` into a timeout.
+                let timeout_ms = if want == Some("ok") {
+                    r.gen_range(1000..2000)
+                } else {
+                    r.gen_range(100..400)
+                };
                 let log_limit = r.gen_range(1_000..200_000u64);
                 let sets = vec![
                     format!(
