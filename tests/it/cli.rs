@@ -70,6 +70,9 @@ fn same_scenario_gives_byte_identical_logs() {
                 "run",
                 "paper-fig9",
                 "--no-plots",
+                // The log is what is compared; the video (drawn from the same states) would
+                // take most of the run's time.
+                "--no-video",
                 "--set",
                 "sensors.model=geometric",
                 "--out",
