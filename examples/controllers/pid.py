@@ -2,7 +2,7 @@
 """The one-Pixy2 PID line follower as an external pixytrack controller.
 
 Standard library only. It speaks pixytrack's controller protocol, version 1 (one JSON object
-per line on stdin and stdout; see the README, "Bring your own controller"), and does what the
+per line on stdin and stdout; see the book, docs/src/controllers.md), and does what the
 built-in `kind = "pid"` does, with the same arithmetic in the same order, so that with the
 same gains both runs write the same log.csv:
 

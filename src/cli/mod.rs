@@ -11,6 +11,7 @@ mod compare;
 mod extract;
 mod render;
 mod run;
+mod schema;
 mod sweep;
 
 /// pixytrack: a 3D simulator of a differential-drive robot that tracks a circular line with
@@ -40,6 +41,12 @@ enum Command {
     Extract(extract::ExtractArgs),
     /// Run a scenario with every sensing model and plant and compare the errors.
     Compare(compare::CompareArgs),
+    /// List every scenario key: its path, default and allowed values.
+    Schema(schema::SchemaArgs),
+    /// Check that a command line parses (used by the documentation's tests); prints nothing
+    /// and exits 0 if it does, else prints clap's message and exits 2.
+    #[command(hide = true)]
+    ParseArgs(schema::ParseArgs),
 }
 
 /// Parses the arguments and runs the command; errors are printed as one line.
@@ -56,6 +63,8 @@ pub fn main() -> ExitCode {
         Some(Command::Frames(a)) => render::execute_frames(&a),
         Some(Command::Extract(a)) => extract::execute(&a),
         Some(Command::Compare(a)) => compare::execute(&a),
+        Some(Command::Schema(a)) => schema::execute(&a),
+        Some(Command::ParseArgs(a)) => Ok(schema::parse_args(&a)),
     };
     match result {
         Ok(code) => code,

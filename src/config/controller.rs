@@ -139,7 +139,7 @@ pub const MAX_LOG_LIMIT: u64 = 1 << 40;
 pub const MIN_TIMEOUT_MS: f64 = 1.0;
 
 /// The PID baseline's default gains (kp, ki, kd), tuned once on the paper's robot and then
-/// frozen (the procedure and its sweep are in the README, "Bring your own controller").
+/// frozen (the procedure and its sweep are in the book, docs/src/controllers.md).
 pub const PID_DEFAULT_GAINS: [f64; 3] = [0.2, 0.01, 0.002];
 
 #[cfg(test)]

@@ -29,6 +29,7 @@ mod plant;
 mod render;
 mod robot;
 mod scenario;
+pub mod schema;
 mod sensors;
 mod track;
 mod validate;

@@ -1,6 +1,6 @@
 //! `kind = "external"`: a user program, in any language, in lockstep with the simulated
 //! clock over its stdin and stdout, one JSON object per line (protocol version
-//! [`PROTOCOL_VERSION`], documented in the README, "Bring your own controller").
+//! [`PROTOCOL_VERSION`], documented in the book, docs/src/controllers.md).
 //!
 //! - simulator -> program, once: `{"type": "hello", "version": 1, "rate", "wheel_radius",
 //!   "half_track", "encoder_cpr", "max_wheel_speed", "frame": [79, 52], "cameras": 3,

@@ -2,7 +2,7 @@
 //! beside the ideal pinhole, on paper-fig5 and paper-inside (rapier plant, as shipped, but
 //! shortened to 10 s and 12 s: the Pixy2 model renders about 20 times slower than the ideal
 //! camera on a software adapter): outcome, final distance from the circle and settle time. The
-//! full 20 s runs are in the README.
+//! full 20 s runs are in the book (docs/src/camera-model.md).
 
 use pixytrack::config::Scenario;
 use pixytrack::output::summary::Summary;

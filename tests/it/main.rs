@@ -13,6 +13,7 @@ mod cli;
 mod config_check;
 mod controller_safety;
 mod controllers;
+mod docs;
 mod faults;
 mod fuzz;
 mod mcap;

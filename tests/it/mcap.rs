@@ -620,7 +620,7 @@ fn same_run_gives_a_byte_identical_file() {
 /// above (`/scene`: floor, line, robot body and camera footprints, placed by `/tf`; the path
 /// of `world -> robot`), and the three camera views of the last frame (`/pixyN/image`) with
 /// their annotations (`/pixyN/annotations`). Saved under the test scratch folder; with
-/// `UPDATE_DOCS=1` also as the README's picture.
+/// `UPDATE_DOCS=1` also as the book's picture (`docs/src/pictures/run-mcap.png`).
 #[test]
 fn picture_of_the_scene_from_the_file() {
     use foxglove::messages::{FrameTransforms, Point3};
@@ -782,7 +782,7 @@ fn picture_of_the_scene_from_the_file() {
     let file = Path::new(env!("CARGO_TARGET_TMPDIR")).join("run-mcap.png");
     pic.save(&file).unwrap();
     if std::env::var("UPDATE_DOCS").as_deref() == Ok("1") {
-        let docs = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/docs/run-mcap.png");
+        let docs = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/src/pictures/run-mcap.png");
         std::fs::create_dir_all(docs.parent().unwrap()).unwrap();
         pic.save(&docs).unwrap();
     }
