@@ -280,6 +280,163 @@ fn every_scenario_key_is_in_the_reference() {
     assert!(problems.is_empty(), "{}", problems.join("\n"));
 }
 
+/// One end of a range written in the reference: the number and whether it is allowed.
+#[derive(Debug, Clone, Copy)]
+struct End {
+    at: f64,
+    inclusive: bool,
+}
+
+/// The range of a reference row, if it is written in one of the plain forms `a..b`,
+/// `each a..b`, `> a`, `>= a`, `> a, at most b`, `(a, b]` (and nothing after it but a
+/// `;` remark); other forms (conditions on other keys, whole numbers) give `None`.
+fn plain_range(cell: &str) -> Option<(Option<End>, Option<End>)> {
+    let c = cell.split(';').next()?.trim();
+    let c = c.strip_prefix("each ").unwrap_or(c);
+    let c = c.strip_prefix("dc: ").unwrap_or(c);
+    let num = |s: &str| s.trim().parse::<f64>().ok();
+    if let Some(rest) = c.strip_prefix(">= ") {
+        return Some((
+            Some(End {
+                at: num(rest)?,
+                inclusive: true,
+            }),
+            None,
+        ));
+    }
+    if let Some(rest) = c.strip_prefix("> ") {
+        let (lo, hi) = match rest.split_once(", at most ") {
+            Some((l, h)) => (
+                num(l)?,
+                Some(End {
+                    at: num(h)?,
+                    inclusive: true,
+                }),
+            ),
+            None => (num(rest)?, None),
+        };
+        return Some((
+            Some(End {
+                at: lo,
+                inclusive: false,
+            }),
+            hi,
+        ));
+    }
+    if let Some(inner) = c.strip_prefix('(').and_then(|s| s.strip_suffix(']')) {
+        let (l, h) = inner.split_once(',')?;
+        return Some((
+            Some(End {
+                at: num(l)?,
+                inclusive: false,
+            }),
+            Some(End {
+                at: num(h)?,
+                inclusive: true,
+            }),
+        ));
+    }
+    let (l, h) = c.split_once("..")?;
+    // `1..32 samples`, `0..1000 (0 = global shutter)`: the number is the first word.
+    let h = h.split_whitespace().next()?;
+    Some((
+        Some(End {
+            at: num(l)?,
+            inclusive: true,
+        }),
+        Some(End {
+            at: num(h)?,
+            inclusive: true,
+        }),
+    ))
+}
+
+/// Whether the default scenario with `key` set to `value` (every element of an array key;
+/// written as a whole number for an `integer` key; with `dc`, on `dc` motors) passes the
+/// parser's checks.
+fn accepts(key: &str, default: &Value, value: f64, integer: bool, dc: bool) -> bool {
+    let v = if integer {
+        format!("{}", value as i64)
+    } else {
+        format!("{value:?}")
+    };
+    let set = match default {
+        Value::Array(a) => format!("{key}=[{}]", vec![v; a.len()].join(", ")),
+        _ => format!("{key}={v}"),
+    };
+    // The `dc` motor keys are checked only with `motors.model = "dc"`.
+    let mut sets = vec![set];
+    if dc {
+        sets.push("motors.model=dc".into());
+    }
+    pixytrack::config::Scenario::parse("", "probe", &sets).is_ok()
+}
+
+/// The ranges the reference writes in a plain form are the parser's: a value just outside
+/// each end is refused, and an end that is allowed (`a..b`, `>= a`, `at most b`) is
+/// accepted. Keys outside arrays of tables, with a numeric default; the ranges that name
+/// other keys, and the inside of an exclusive end (`> 0`, where other keys set how small a
+/// value can be), are not probed.
+#[test]
+fn the_reference_ranges_are_the_parsers() {
+    let keys = pixytrack::config::schema::keys();
+    let rows = table_rows(&chapter("scenarios.md"), "key");
+    let mut checked = 0;
+    let mut problems = Vec::new();
+    for r in &rows {
+        let key = spans(&r[0]).into_iter().next().unwrap_or_default();
+        let Some(k) = keys.iter().find(|k| k.path == key) else {
+            continue;
+        };
+        let Some(default) = k.default.as_ref().filter(|d| !d.is_null()) else {
+            continue;
+        };
+        let scalar = match default {
+            Value::Array(a) => a.first().cloned().unwrap_or(Value::Null),
+            d => d.clone(),
+        };
+        if !scalar.is_number() {
+            continue;
+        }
+        let Some((lo, hi)) = plain_range(&r[3]) else {
+            continue;
+        };
+        if key.contains("[]") {
+            continue;
+        }
+        let dc = r[3].starts_with("dc: ");
+        checked += 1;
+        let integer = scalar.is_u64() || scalar.is_i64();
+        let step = |x: f64| {
+            if integer {
+                1.0
+            } else {
+                1e-3 * x.abs().max(1.0)
+            }
+        };
+        for (end, outward) in [(lo, -1.0), (hi, 1.0)] {
+            let Some(e) = end else { continue };
+            // Unsigned keys cannot hold a value below 0 at all; the type refuses it.
+            if integer && e.at + outward * step(e.at) < 0.0 && scalar.is_u64() {
+                continue;
+            }
+            let outside = if e.inclusive {
+                e.at + outward * step(e.at)
+            } else {
+                e.at
+            };
+            if accepts(&key, default, outside, integer, dc) {
+                problems.push(format!("{key}: {outside} is accepted, outside `{}`", r[3]));
+            }
+            if e.inclusive && !accepts(&key, default, e.at, integer, dc) {
+                problems.push(format!("{key}: {} is refused, inside `{}`", e.at, r[3]));
+            }
+        }
+    }
+    assert!(checked >= 50, "{checked} ranges checked");
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+}
+
 /// The faults chapter's table has a row per fault kind, naming each of its keys.
 #[test]
 fn every_fault_kind_and_its_keys_are_in_the_faults_table() {
