@@ -702,11 +702,24 @@ fn pixytrack_args(line: &str) -> Option<Vec<String>> {
     (!synopsis).then_some(args)
 }
 
-/// The command lines of a page: the lines of its ```sh blocks (joined at a trailing `\`) and
-/// its inline code spans.
+/// The command lines of a page: the lines of its ```sh blocks (joined at a trailing `\`), the
+/// quoted commands of its ```yaml blocks and its inline code spans.
 fn command_lines(md: &str) -> Vec<(usize, Vec<String>)> {
     let mut out = Vec::new();
     for b in blocks(md) {
+        if b.info == "yaml" {
+            // A container's command: `["sh", "-c", "pixytrack sweep ..."]`.
+            for (i, l) in b.text.lines().enumerate() {
+                if let Some(at) = l.find("\"pixytrack ") {
+                    let s = &l[at + 1..];
+                    let s = &s[..s.find('"').unwrap_or(s.len())];
+                    if let Some(a) = pixytrack_args(s) {
+                        out.push((b.line + i, a));
+                    }
+                }
+            }
+            continue;
+        }
         if !matches!(b.info.as_str(), "sh" | "bash" | "console" | "shell") {
             continue;
         }
