@@ -197,9 +197,48 @@ impl Piece {
         }
     }
 
-    /// Distance from `p` to the piece, m.
+    /// Distance from `p` to the piece, m: [`Piece::nearest`]'s, to the bit, without the
+    /// heading and curvature there (the floor painter asks it for every texel near a piece).
     pub fn distance(&self, p: [f64; 2]) -> f64 {
-        self.nearest(p).distance
+        match *self {
+            Piece::Line { a, b, .. } => {
+                let d = [b[0] - a[0], b[1] - a[1]];
+                let len2 = d[0] * d[0] + d[1] * d[1];
+                let t = if len2 > 0.0 {
+                    (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let q = [a[0] + t * d[0], a[1] + t * d[1]];
+                (p[0] - q[0]).hypot(p[1] - q[1])
+            }
+            Piece::Arc {
+                center,
+                start,
+                sweep,
+                radius,
+            } => {
+                use std::f64::consts::TAU;
+                let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
+                let phi = if dx == 0.0 && dy == 0.0 {
+                    0.0
+                } else {
+                    (turn(sweep) * (dy.atan2(dx) - start)).rem_euclid(TAU)
+                };
+                if phi <= sweep.abs() {
+                    (dx.hypot(dy) - radius).abs()
+                } else {
+                    let (p0, p1) = (self.at(0.0).0, self.at(self.length()).0);
+                    let d0 = (p[0] - p0[0]).hypot(p[1] - p0[1]);
+                    let d1 = (p[0] - p1[0]).hypot(p[1] - p1[1]);
+                    if d0 <= d1 {
+                        d0
+                    } else {
+                        d1
+                    }
+                }
+            }
+        }
     }
 
     fn nearest(&self, p: [f64; 2]) -> PieceNearest {
@@ -994,6 +1033,52 @@ mod tests {
 
     fn close(a: f64, b: f64, tol: f64) -> bool {
         (a - b).abs() <= tol
+    }
+
+    /// The painter's short cut gives `nearest`'s distance to the bit, for lines (points
+    /// too), arcs either way round, on and off their angles, and at the centre.
+    #[test]
+    fn distance_is_the_nearest_points_to_the_bit() {
+        let pieces = [
+            Piece::Line {
+                a: [0.1, 0.2],
+                b: [1.7, -0.4],
+                curvature: 0.3,
+            },
+            Piece::Line {
+                a: [0.5, 0.5],
+                b: [0.5, 0.5],
+                curvature: 0.0,
+            },
+            Piece::Arc {
+                center: [0.3, 0.1],
+                radius: 0.7,
+                start: 2.5,
+                sweep: -4.0,
+            },
+            Piece::Arc {
+                center: [-0.2, 0.4],
+                radius: 0.05,
+                start: -7.0,
+                sweep: 6.2,
+            },
+        ];
+        let mut n = 0;
+        for i in -40..40 {
+            for j in -40..40 {
+                let p = [f64::from(i) * 0.0371, f64::from(j) * 0.0293];
+                for q in &pieces {
+                    assert_eq!(q.distance(p).to_bits(), q.nearest(p).distance.to_bits());
+                    n += 1;
+                }
+            }
+        }
+        for q in &pieces[2..] {
+            if let Piece::Arc { center, .. } = q {
+                assert_eq!(q.distance(*center), q.nearest(*center).distance);
+            }
+        }
+        assert_eq!(n, 80 * 80 * 4);
     }
 
     #[test]

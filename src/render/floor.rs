@@ -359,11 +359,16 @@ impl FloorImage {
     /// Paints a line of `width` (m) along `pieces` (lines and arcs in {G}, m) in `rgb` at
     /// opacity `alpha` (0..1), with the same one-texel ramp on the signed distance as
     /// [`FloorImage::paint_ring`] (an open end is round); where pieces meet or cross, the distance is the nearest
-    /// piece's, so joins and crossings are painted once. Works in tiles of 64 x 64 texels,
-    /// each testing only the pieces whose box reaches it. Returns the touched texels.
+    /// piece's, so joins and crossings are painted once. Returns the touched texels.
+    ///
+    /// The cost follows the paint, not the number of pieces times the floor: the floor is
+    /// halved again and again down to blocks of at most 8 x 8 texels, each part keeping only
+    /// the pieces that come within reach of it (a texel is painted only within half the width
+    /// and half a texel of a piece), and a texel stops looking at pieces once one covers it
+    /// fully. The bytes are those of testing every piece at every texel.
     ///
     /// A long painting (a path of many pieces) looks at the run's stop token
-    /// ([`crate::stop::requested`]) before each tile and ends early when it is set, leaving
+    /// ([`crate::stop::requested`]) before each block and ends early when it is set, leaving
     /// the floor part painted: the caller then checks the token ([`crate::stop::check`]).
     pub fn paint_path(
         &mut self,
@@ -372,54 +377,87 @@ impl FloorImage {
         rgb: [u8; 3],
         alpha: f64,
     ) -> TexelRect {
-        const TILE: u32 = 64;
+        /// Largest side of a block painted texel by texel, texels.
+        const LEAF: u32 = 8;
         let s = self.metres_per_texel;
         let hw = width / 2.0;
-        let reach = hw + 2.0 * s;
-        let boxes: Vec<([f64; 2], [f64; 2])> = pieces.iter().map(|p| p.bbox()).collect();
+        // A texel's cover is above 0 only within hw + s / 2 of a piece (see `paint_sdf`);
+        // a block keeps the pieces within this reach of it, a texel to spare for rounding.
+        let reach = hw + 1.5 * s;
         let [w, h] = self.dimensions();
         let hm = f64::from(h) * s;
+        let boxes: Vec<([f64; 2], [f64; 2])> = pieces.iter().map(|p| p.bbox()).collect();
+        // The block's extent in {G}, m (min, max), its texel centres inside.
+        let extent = |r: &TexelRect| {
+            (
+                [f64::from(r.x0) * s, hm - f64::from(r.y1) * s],
+                [f64::from(r.x1) * s, hm - f64::from(r.y0) * s],
+            )
+        };
+        // Whether piece `i` may come within `reach` of the block `lo..hi`: its box does,
+        // and its distance from the block's centre is at most the half diagonal plus reach.
+        let near = |i: usize, lo: [f64; 2], hi: [f64; 2]| {
+            let (blo, bhi) = boxes[i];
+            if blo[0] - reach > hi[0]
+                || bhi[0] + reach < lo[0]
+                || blo[1] - reach > hi[1]
+                || bhi[1] + reach < lo[1]
+            {
+                return false;
+            }
+            let c = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
+            let half_diagonal = 0.5 * (hi[0] - lo[0]).hypot(hi[1] - lo[1]);
+            pieces[i].distance(c) <= half_diagonal + reach
+        };
+        let root = TexelRect {
+            x0: 0,
+            y0: 0,
+            x1: w,
+            y1: h,
+        };
+        let (lo, hi) = extent(&root);
+        let all: Vec<u32> = (0..pieces.len())
+            .filter(|&i| near(i, lo, hi))
+            .map(|i| i as u32)
+            .collect();
         let mut touched = TexelRect::default();
-        let mut near = Vec::new();
-        for ty in (0..h).step_by(TILE as usize) {
-            for tx in (0..w).step_by(TILE as usize) {
-                let rect = TexelRect {
-                    x0: tx,
-                    y0: ty,
-                    x1: (tx + TILE).min(w),
-                    y1: (ty + TILE).min(h),
-                };
-                let (x0, x1) = (f64::from(rect.x0) * s, f64::from(rect.x1) * s);
-                let (y0, y1) = (hm - f64::from(rect.y1) * s, hm - f64::from(rect.y0) * s);
-                near.clear();
-                near.extend(pieces.iter().zip(&boxes).filter_map(|(p, (lo, hi))| {
-                    (lo[0] - reach <= x1
-                        && hi[0] + reach >= x0
-                        && lo[1] - reach <= y1
-                        && hi[1] + reach >= y0)
-                        .then_some(*p)
-                }));
-                if near.is_empty() {
-                    continue;
-                }
-                // Row by row, so that a stop is seen within one row's work even in a tile
-                // that many pieces cross (the same texels as the whole tile at once).
-                for y in rect.y0..rect.y1 {
-                    if crate::stop::requested() {
-                        return touched;
+        let mut todo = vec![(root, all)];
+        while let Some((rect, list)) = todo.pop() {
+            if crate::stop::requested() {
+                return touched;
+            }
+            if rect.width() <= LEAF && rect.height() <= LEAF {
+                // Full cover once a piece is within hw - s / 2: nearer pieces change nothing.
+                let r = self.paint_sdf(rect, rgb, alpha, |p| {
+                    let mut d = f64::INFINITY;
+                    for &i in &list {
+                        d = d.min(pieces[i as usize].distance(p));
+                        if (d - hw) / s <= -0.5 {
+                            break;
+                        }
                     }
-                    let row = TexelRect {
-                        y0: y,
-                        y1: y + 1,
-                        ..rect
-                    };
-                    let r = self.paint_sdf(row, rgb, alpha, |p| {
-                        near.iter()
-                            .map(|q| q.distance(p))
-                            .fold(f64::INFINITY, f64::min)
-                            - hw
-                    });
-                    touched = touched.union(&r);
+                    d - hw
+                });
+                touched = touched.union(&r);
+                continue;
+            }
+            // Halve the longer side.
+            let halves = if rect.width() >= rect.height() {
+                let xm = rect.x0 + rect.width() / 2;
+                [TexelRect { x1: xm, ..rect }, TexelRect { x0: xm, ..rect }]
+            } else {
+                let ym = rect.y0 + rect.height() / 2;
+                [TexelRect { y1: ym, ..rect }, TexelRect { y0: ym, ..rect }]
+            };
+            for half in halves {
+                let (lo, hi) = extent(&half);
+                let keep: Vec<u32> = list
+                    .iter()
+                    .copied()
+                    .filter(|&i| near(i as usize, lo, hi))
+                    .collect();
+                if !keep.is_empty() {
+                    todo.push((half, keep));
                 }
             }
         }
@@ -751,6 +789,113 @@ mod tests {
         assert_eq!(at(0.3, 0.5), 0);
         assert_eq!(at(0.3, 0.53), 200);
         assert_eq!(at(0.05, 0.5), 200, "nothing past the line's end");
+    }
+
+    /// The painting as [`FloorImage::paint_path`] defines it, the plain way: every piece at
+    /// every texel of the floor.
+    fn paint_path_plainly(
+        img: &mut FloorImage,
+        pieces: &[crate::geometry::path::Piece],
+        width: f64,
+        rgb: [u8; 3],
+        alpha: f64,
+    ) {
+        let [w, h] = img.dimensions();
+        let hw = width / 2.0;
+        let all = TexelRect {
+            x0: 0,
+            y0: 0,
+            x1: w,
+            y1: h,
+        };
+        img.paint_sdf(all, rgb, alpha, |p| {
+            pieces
+                .iter()
+                .map(|q| q.distance(p))
+                .fold(f64::INFINITY, f64::min)
+                - hw
+        });
+    }
+
+    /// Lines and arcs of every size, some off the floor, some crossing, a dense zigzag: the
+    /// block painter gives the plain painter's bytes on a floor that is not uniform, and its
+    /// rectangle holds every texel it changed.
+    #[test]
+    fn the_block_painter_paints_the_plain_painters_bytes() {
+        use crate::geometry::path::{PathShape, Piece};
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(26);
+        // 203 x 117 texels of 2 mm with a pattern, so that blending shows.
+        let mut base = FloorImage::filled([0.406, 0.234], 0.002, [0, 0, 0]).unwrap();
+        for (i, j, px) in base.rgba.enumerate_pixels_mut() {
+            *px = Rgba([
+                (i * 7 % 251) as u8,
+                (j * 13 % 241) as u8,
+                ((i + j) % 256) as u8,
+                255,
+            ]);
+        }
+        let mut pieces: Vec<Piece> = Vec::new();
+        for _ in 0..40 {
+            let a = [rng.gen_range(-0.05..0.45), rng.gen_range(-0.05..0.28)];
+            let len = if rng.gen_bool(0.5) { 0.01 } else { 0.3 };
+            let b = [
+                a[0] + rng.gen_range(-len..len),
+                a[1] + rng.gen_range(-len..len),
+            ];
+            pieces.push(Piece::Line {
+                a,
+                b,
+                curvature: 0.0,
+            });
+            pieces.push(Piece::Arc {
+                center: [rng.gen_range(0.0..0.4), rng.gen_range(0.0..0.23)],
+                radius: rng.gen_range(0.001..0.2),
+                start: rng.gen_range(-7.0..7.0),
+                sweep: rng.gen_range(-6.5..6.5),
+            });
+        }
+        // A zigzag of 400 short chords in a 4 cm square, many pieces per texel.
+        let mut zig = String::from("M 0.3 0.1");
+        for k in 1..=400 {
+            let x = if k % 2 == 1 { 0.34 } else { 0.3 };
+            zig.push_str(&format!(" L {x} {}", 0.1 + 0.04 * f64::from(k) / 400.0));
+        }
+        pieces.extend(PathShape::parse(&zig).unwrap().pieces().copied());
+        for (width, alpha) in [(0.02, 1.0), (0.0005, 1.0), (0.011, 0.6), (0.004, 0.0)] {
+            let mut fast = base.clone();
+            let mut plain = base.clone();
+            let rect = fast.paint_path(&pieces, width, [250, 10, 120], alpha);
+            paint_path_plainly(&mut plain, &pieces, width, [250, 10, 120], alpha);
+            assert!(
+                fast == plain,
+                "width {width}, alpha {alpha}: the bytes differ"
+            );
+            let mut changed = 0;
+            for (i, j, px) in fast.rgba.enumerate_pixels() {
+                if px != base.rgba.get_pixel(i, j) {
+                    changed += 1;
+                    assert!(
+                        (rect.x0..rect.x1).contains(&i) && (rect.y0..rect.y1).contains(&j),
+                        "texel ({i}, {j}) changed outside {rect:?}"
+                    );
+                }
+            }
+            assert_eq!(changed > 0, alpha > 0.0, "width {width}, alpha {alpha}");
+        }
+    }
+
+    /// A stop asked for before the painting leaves the floor as it was.
+    #[test]
+    fn a_requested_stop_ends_the_painting() {
+        let mut img = FloorImage::filled([0.5, 0.5], 0.002, [200, 200, 200]).unwrap();
+        let before = img.clone();
+        let route = crate::geometry::path::Route::circle([0.25, 0.25], 0.15);
+        let token = crate::stop::StopToken::new();
+        token.request();
+        let _scope = crate::stop::enter(token);
+        let r = img.paint_path(route.pieces(), 0.02, [0, 0, 0], 1.0);
+        assert!(r.is_empty() && img == before);
     }
 
     #[test]

@@ -298,8 +298,9 @@ fn a_signalled_sweep_keeps_its_finished_runs_and_resumes_to_the_same_bytes() {
     }
 }
 
-/// A path of 20,000 segments packed into a 0.3 m square: painting its floor for the cameras
-/// takes many seconds (about 25 s on a 2-core machine).
+/// A path of 20,000 segments packed into a 0.3 m square, seen by the cameras: the set-up
+/// (painting the floor, the graphics device, the floor's upload) takes over a second on a
+/// 2-core machine (painting alone took 24 s of CPU before the floor was painted in blocks).
 fn dense_path_scenario() -> String {
     let n = 20_000;
     let mut path = String::from("M 1 1");
@@ -344,7 +345,6 @@ fn a_signal_during_set_up_ends_the_run_at_once_with_its_summary() {
         assert!(t0.elapsed() < Duration::from_secs(60), "no output folder");
         std::thread::sleep(Duration::from_millis(20));
     }
-    std::thread::sleep(Duration::from_millis(500));
     let sent = Instant::now();
     signal(run.0.as_ref().unwrap(), "TERM");
     let o = wait(run);
@@ -355,8 +355,7 @@ fn a_signal_during_set_up_ends_the_run_at_once_with_its_summary() {
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    // Noticed within the half second a poll allows; the rest is a loaded machine's slack
-    // (painting alone takes over ten times as long).
+    // Noticed within the half second a poll allows; the rest is a loaded machine's slack.
     assert!(
         took < Duration::from_secs(3),
         "ended {took:?} after SIGTERM"

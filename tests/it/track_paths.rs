@@ -94,6 +94,61 @@ fn the_floor_is_painted_along_the_route() {
     }
 }
 
+/// Issue 26 item 9: a path of 200,000 segments (the circle of paper-fig5 as a polygon, a
+/// 3 MB file) is painted along its route and nowhere else, and a camera run on it sets up
+/// and runs to its end (the painting took 60 s of CPU and ignored signals before it was
+/// done in blocks; now it takes a second or two).
+#[test]
+fn a_path_of_200k_segments_is_painted_and_run() {
+    let n = 200_000;
+    let q = |k: usize| {
+        let a = std::f64::consts::TAU * k as f64 / n as f64;
+        // On a 0.1 um grid, so that the relative moves are exact decimals.
+        [
+            ((2.0 + a.cos()) * 1e7).round() as i64,
+            ((2.0 + a.sin()) * 1e7).round() as i64,
+        ]
+    };
+    let mut path = String::from("M 3 2");
+    for k in 1..n {
+        let (a, b) = (q(k - 1), q(k));
+        path.push_str(&format!(" l{}e-7 {}e-7", b[0] - a[0], b[1] - a[1]));
+    }
+    path.push_str(" Z");
+    let text = format!(
+        "duration = 0.05\n[track]\nshape = \"path\"\npath = \"{path}\"\n\
+         [sensors]\nmodel = \"camera\"\n[sensors.camera]\nmodel = \"ideal\"\n\
+         [plant]\nmodel = \"kinematic\"\n"
+    );
+    assert!(text.len() < 4 << 20, "under the file cap: {}", text.len());
+    let sc = Scenario::parse(&text, "big.toml", &[]).unwrap_or_else(|e| panic!("{e}"));
+    let route = sc.track.route().unwrap();
+    assert_eq!(route.pieces().len(), n);
+    let img = pixytrack::scene::base_floor(&sc).unwrap();
+    let s = img.metres_per_texel;
+    let [_, rows] = img.dimensions();
+    let texel = |p: [f64; 2]| {
+        img.rgba
+            .get_pixel((p[0] / s) as u32, rows - 1 - (p[1] / s) as u32)
+            .0
+    };
+    let (line, floor) = (sc.floor.line_color, sc.floor.color);
+    let mut k = 0.0;
+    while k < route.length() {
+        let (p, h, _) = route.at(k);
+        assert_eq!(texel(p)[..3], line, "no paint on the route at s = {k}");
+        for side in [0.03, -0.03] {
+            let q = [p[0] - side * h.sin(), p[1] + side * h.cos()];
+            assert_eq!(texel(q)[..3], floor, "paint off the route at s = {k}");
+        }
+        k += 0.01;
+    }
+    let r = run_rows(&sc);
+    assert_eq!(r.summary.outcome, "ok", "{:?}", r.summary);
+    assert!(!r.rows.is_empty());
+    assert_eq!(r.summary.ticks, r.rows.len());
+}
+
 #[test]
 fn the_circle_as_a_path_gives_the_circles_true_errors() {
     // paper-fig5 on truth sensing and the kinematic plant, then the same with its circle
