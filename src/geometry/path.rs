@@ -905,40 +905,60 @@ impl Route {
 
     /// The nearest point to `p` among the pieces within `window` m of route distance
     /// `s_hint` (both ways, wrapping on a closed route): a robot at a crossing keeps to its
-    /// own branch. Falls back to [`Route::nearest`] when no piece is in the window.
+    /// own branch. Falls back to [`Route::nearest`] when no piece is in the window. At equal
+    /// distances the earlier piece wins. The pieces in the window are found by bisection on
+    /// the route distance, so the cost follows the window, not the route's length.
     pub fn nearest_near(&self, p: [f64; 2], s_hint: f64, window: f64) -> Nearest {
         let l = self.length;
+        let hints: &[f64] = if self.closed {
+            &[s_hint - l, s_hint, s_hint + l]
+        } else {
+            &[s_hint]
+        };
+        let n = self.pieces.len();
+        let end = |i: usize| self.starts[i] + self.pieces[i].length();
+        // Piece i is in the window of hint h when h - end(i) <= window (true from some
+        // index on, as ends grow) and starts[i] - h <= window (true up to some index).
+        let mut ranges: Vec<(usize, usize)> = hints
+            .iter()
+            .map(|&h| {
+                let lo = partition(n, |i| h - end(i) > window);
+                let hi = partition(n, |i| self.starts[i] - h <= window);
+                (lo, hi.max(lo))
+            })
+            .filter(|(lo, hi)| lo < hi)
+            .collect();
+        ranges.sort_unstable();
         let mut best: Option<(usize, PieceNearest)> = None;
-        for (i, piece) in self.pieces.iter().enumerate() {
-            let (a, b) = (self.starts[i], self.starts[i] + piece.length());
-            // Route distance from s_hint to the piece's interval.
-            let gap = |h: f64| {
-                if h < a {
-                    a - h
-                } else if h > b {
-                    h - b
-                } else {
-                    0.0
+        let mut next = 0;
+        for (lo, hi) in ranges {
+            for i in lo.max(next)..hi {
+                let q = self.pieces[i].nearest(p);
+                if best.is_none_or(|(_, b)| q.distance < b.distance) {
+                    best = Some((i, q));
                 }
-            };
-            let g = if self.closed {
-                gap(s_hint).min(gap(s_hint + l)).min(gap(s_hint - l))
-            } else {
-                gap(s_hint)
-            };
-            if g > window {
-                continue;
             }
-            let n = piece.nearest(p);
-            if best.is_none_or(|(_, b)| n.distance < b.distance) {
-                best = Some((i, n));
-            }
+            next = next.max(hi);
         }
         match best {
-            Some((i, n)) => self.result(i, n, p),
+            Some((i, q)) => self.result(i, q, p),
             None => self.nearest(p),
         }
     }
+}
+
+/// The first index in `0..n` at which `pred` is false, `pred` being true on a prefix.
+fn partition(n: usize, pred: impl Fn(usize) -> bool) -> usize {
+    let (mut lo, mut hi) = (0, n);
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if pred(mid) {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
 }
 
 /// Follows a robot along a route: the nearest point near the last one (see
@@ -1238,6 +1258,76 @@ mod tests {
         let len: f64 = st.iter().map(Piece::length).sum();
         assert!(close(len, 0.5, 1e-12), "{st:?}");
         assert!(st.iter().any(|p| p.end() == [1.25, 1.0]));
+    }
+
+    /// [`Route::nearest_near`] as it was written first: every piece, kept when its interval
+    /// of route distance comes within the window of the hint.
+    fn nearest_near_plainly(r: &Route, p: [f64; 2], s_hint: f64, window: f64) -> Nearest {
+        let l = r.length;
+        let mut best: Option<(usize, PieceNearest)> = None;
+        for (i, piece) in r.pieces.iter().enumerate() {
+            let (a, b) = (r.starts[i], r.starts[i] + piece.length());
+            let gap = |h: f64| {
+                if h < a {
+                    a - h
+                } else if h > b {
+                    h - b
+                } else {
+                    0.0
+                }
+            };
+            let g = if r.closed {
+                gap(s_hint).min(gap(s_hint + l)).min(gap(s_hint - l))
+            } else {
+                gap(s_hint)
+            };
+            if g > window {
+                continue;
+            }
+            let n = piece.nearest(p);
+            if best.is_none_or(|(_, b)| n.distance < b.distance) {
+                best = Some((i, n));
+            }
+        }
+        match best {
+            Some((i, n)) => r.result(i, n, p),
+            None => r.nearest(p),
+        }
+    }
+
+    /// The bisection finds the plain search's point: open and closed routes (the window
+    /// wrapping over the start), a crossing, hints near both ends and off the route,
+    /// windows from nothing to more than the route.
+    #[test]
+    fn nearest_near_by_bisection_is_the_plain_search() {
+        let h = 0.6 / 2f64.sqrt();
+        let eight = format!(
+            "M 0 0 L {h} {h} A 0.6 0.6 0 1 0 {h} {m} L {m} {h} A 0.6 0.6 0 1 1 {m} {m} Z",
+            m = -h
+        );
+        let wiggle = "M 0 0 Q 0.5 1 1 0 T 2 0 L 2 0.001 L 2.3 0.001 C 2.5 1 3 -1 3.5 0";
+        let routes = [
+            Route::new(&shape(&eight), &[], true).unwrap(),
+            Route::new(&shape(&eight), &[], false).unwrap(),
+            Route::new(&shape(wiggle), &[], false).unwrap(),
+            Route::circle([0.3, -0.2], 0.7),
+        ];
+        let mut checked = 0;
+        for r in &routes {
+            let l = r.length();
+            for k in 0..300 {
+                let t = f64::from(k);
+                let p = [(t * 0.37).sin() * 2.0, (t * 0.61).cos() * 1.2];
+                let hint = (t * 0.173).rem_euclid(1.3) * l - 0.15 * l;
+                for window in [0.0, 1e-3, 0.5, 2.0, 2.0 * l] {
+                    let fast = r.nearest_near(p, hint, window);
+                    let plain = nearest_near_plainly(r, p, hint, window);
+                    assert_eq!(fast, plain, "{p:?} hint {hint} window {window}");
+                    checked += 1;
+                }
+            }
+        }
+        assert_eq!(checked, 4 * 300 * 5);
     }
 
     #[test]
