@@ -113,14 +113,39 @@ impl Obstacle {
 /// the robot's millimetres).
 pub const MAX_OBSTACLE_SIZE: f64 = 1000.0;
 
-/// Range checks of `floor.rolling_resistance`, the zones' and `[[floor.obstacles]]`.
+/// Most solid obstacles a scenario may hold: `[[floor.obstacles]]` and the `floor_object`
+/// faults with a height together. Each is a collider of the rapier plant and a lit mesh the
+/// overview draws every frame (up to 288 vertices, a cable's); 20,000 cables took 1.6 GB and
+/// 45 s for a 0.2 s run with its video.
+pub const MAX_OBSTACLES: usize = 1000;
+
 /// Lightest movable obstacle, as a fraction of `chassis.mass`. The physics engine's contact
 /// solver is iterative, and a large mass ratio between two bodies in contact is its known
 /// weakness: the light body takes the heavy one's impulses and the plant diverges (a
 /// `mass = 1e-20` obstacle did at 1 ms steps). 1/1000 of the default 20 kg chassis is 20 g.
 pub const MIN_OBSTACLE_MASS_RATIO: f64 = 1.0e-3;
 
-pub(super) fn check(v: &mut super::Validator, f: &super::Floor, chassis_mass: f64) {
+/// Range checks of `floor.rolling_resistance`, the zones' and `[[floor.obstacles]]`, and
+/// their number with the `floor_object` faults that have a height ([`MAX_OBSTACLES`]).
+pub(super) fn check(v: &mut super::Validator, sc: &super::Scenario) {
+    let (f, chassis_mass) = (&sc.floor, sc.chassis.mass);
+    let from_faults = sc
+        .faults
+        .iter()
+        .filter(|x| matches!(x.kind, super::FaultKind::FloorObject { height, .. } if height > 0.0))
+        .count();
+    if f.obstacles.len() + from_faults > MAX_OBSTACLES {
+        v.fail(
+            "floor.obstacles",
+            &format!(
+                "at most {MAX_OBSTACLES} solid obstacles, [[floor.obstacles]] and floor_object \
+                 faults with a height together (got {} and {from_faults}): each is a physics \
+                 body and a mesh drawn every frame",
+                f.obstacles.len()
+            ),
+        );
+        return;
+    }
     let rr = |v: &mut super::Validator, key: &str, x: f64| {
         if !(x.is_finite() && (0.0..=1.0).contains(&x)) {
             v.fail(

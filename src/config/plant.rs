@@ -308,7 +308,7 @@ pub(super) fn check_physics(v: &mut super::Validator, sc: &super::Scenario) {
         );
     }
     super::imu::check(v, &sc.imu);
-    super::obstacles::check(v, &sc.floor, sc.chassis.mass);
+    super::obstacles::check(v, sc);
 }
 
 #[cfg(test)]

@@ -79,6 +79,18 @@ pub(crate) fn check_path(v: &mut super::Validator, t: &Track) {
         if !t.path.is_empty() {
             v.fail("track.path", "is only read with track.shape = \"path\"");
         }
+        if !t.route.is_empty() {
+            v.fail(
+                "track.route",
+                "is only read with track.shape = \"path\" (a circle is one loop)",
+            );
+        }
+        if !t.closed {
+            v.fail(
+                "track.closed",
+                "is only read with track.shape = \"path\" (a circle is always closed)",
+            );
+        }
         return;
     }
     let shape = match PathShape::parse(&t.path) {
@@ -100,7 +112,7 @@ pub(crate) fn check_path(v: &mut super::Validator, t: &Track) {
         return;
     }
     if let Err(e) = Route::new(&shape, &t.route, t.closed) {
-        let key = if e.reason.contains("closed") {
+        let key = if e.reason.starts_with("a closed route") {
             "track.closed"
         } else {
             "track.route"
@@ -198,6 +210,68 @@ mod tests {
         )
         .unwrap();
         assert_eq!(sc.track.route().unwrap().length(), 8.0);
+    }
+
+    /// The path's keys on a circle track would be ignored: refused, naming the key.
+    #[test]
+    fn route_and_closed_on_a_circle_are_refused() {
+        let e = refusal("[track]\nroute = [0, 0]\n");
+        assert!(
+            e.contains("track.route") && e.contains("only read with"),
+            "{e}"
+        );
+        let e = refusal("[track]\nclosed = false\n");
+        assert!(
+            e.contains("track.closed") && e.contains("only read with"),
+            "{e}"
+        );
+    }
+
+    /// A path that makes more pieces than the painter and the route searches are sized for
+    /// is refused where it passes the limit (curves count their chords), and so is a route
+    /// that takes a subpath so many times that it would hold more.
+    #[test]
+    fn paths_and_routes_of_too_many_pieces_are_refused_with_their_key() {
+        use crate::geometry::path::MAX_PIECES;
+        let track = |path: &str, more: &str| {
+            format!(
+                "[floor]\nsize = [6.0, 6.0]\n[track]\nshape = \"path\"\npath = \"{path}\"\n{more}"
+            )
+        };
+        // Exactly the limit is taken; one more is not.
+        let zig = |n: usize| {
+            let mut p = String::from("M 1 1");
+            for k in 0..n {
+                p.push_str(if k % 2 == 0 { " h.001" } else { " h-.001" });
+            }
+            p
+        };
+        let sc = Scenario::parse(&track(&zig(MAX_PIECES), "closed = false\n"), "t.toml", &[])
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(sc.track.route().unwrap().pieces().len(), MAX_PIECES);
+        let e = refusal(&track(&zig(MAX_PIECES + 1), "closed = false\n"));
+        assert!(e.contains("t.toml") && e.contains("track.path"), "{e}");
+        assert!(e.contains("more than 500000 pieces"), "{e}");
+        // Twelve curves whose control points lie 10 km away flatten to 100,000 chords each.
+        let e = refusal(&track(
+            &"M 1 1 Q 9999 9999 3 1 ".repeat(12),
+            "closed = false\n",
+        ));
+        assert!(
+            e.contains("track.path") && e.contains("more than 500000 pieces"),
+            "{e}"
+        );
+        // A route taking a 4-piece loop 125,001 times.
+        let route = vec!["0"; MAX_PIECES / 4 + 1].join(",");
+        let e = refusal(&track(
+            "M 1 1 H 3 V 3 H 1 Z",
+            &format!("route = [{route}]\n"),
+        ));
+        assert!(e.contains("t.toml") && e.contains("track.route"), "{e}");
+        assert!(
+            e.contains("route[125000] = 0") && e.contains("500000"),
+            "{e}"
+        );
     }
 
     #[test]

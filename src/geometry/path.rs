@@ -35,6 +35,12 @@ pub const MAX_COORD: f64 = 1.0e4;
 /// [`FLATTEN_TOLERANCE`] over any floor; radii near 1e300 m made the arc draw nothing.
 pub const MAX_ARC_RADIUS: f64 = 1.0e6;
 
+/// Most pieces a path may make (lines, exact arcs and the chords of its flattened curves),
+/// and a route may hold (its subpaths' pieces, a subpath counted once per time the route
+/// takes it). The painter, the route's searches and the memory of a run grow with the
+/// pieces; 500,000 hold a 250 m line of curves flattened to 0.5 mm chords.
+pub const MAX_PIECES: usize = 500_000;
+
 /// The path commands [`PathShape::parse`] accepts, for error messages.
 pub const ALLOWED_COMMANDS: &str = "SVG path commands M L H V C S Q T A Z (upper case absolute, \
 lower case relative) with numbers in metres in {G}, starting with M";
@@ -453,6 +459,8 @@ impl PathShape {
         // The last control point of a cubic / quadratic, for S and T.
         let mut last_cubic: Option<kurbo::Point> = None;
         let mut last_quad: Option<kurbo::Point> = None;
+        // Pieces made so far, every subpath's.
+        let mut total = 0usize;
         // A segment's command letter (approximate after implicit repeats, which have none).
         for (count, seg) in svgtypes::PathParser::from(text).enumerate() {
             let seg = seg.map_err(|e| svg_error(&e, text))?;
@@ -479,6 +487,7 @@ impl PathShape {
                     Ok(())
                 }
             };
+            let before = cur.as_ref().map_or(0, |s| s.pieces.len());
             let mut pieces = Vec::new();
             let (mut next_cubic, mut next_quad) = (None, None);
             match seg {
@@ -606,8 +615,12 @@ impl PathShape {
                     push_line(&mut pieces, pos, start);
                     pos = start;
                     if let Some(s) = cur.as_mut() {
+                        total += pieces.len();
                         s.pieces.append(&mut pieces);
                         s.closed = true;
+                    }
+                    if total > MAX_PIECES {
+                        return Err(too_many_pieces(here));
                     }
                     last_cubic = None;
                     last_quad = None;
@@ -619,6 +632,10 @@ impl PathShape {
             match cur.as_mut() {
                 Some(s) => s.pieces.append(&mut pieces),
                 None => return Err(PathError::at(here, "the path must start with M")),
+            }
+            total += cur.as_ref().map_or(0, |s| s.pieces.len()) - before;
+            if total > MAX_PIECES {
+                return Err(too_many_pieces(here));
             }
         }
         if let Some(s) = cur.take() {
@@ -639,6 +656,16 @@ impl PathShape {
     pub fn pieces(&self) -> impl Iterator<Item = &Piece> {
         self.subpaths.iter().flat_map(|s| s.pieces.iter())
     }
+}
+
+fn too_many_pieces(position: usize) -> PathError {
+    PathError::at(
+        position,
+        format!(
+            "the path makes more than {MAX_PIECES} pieces (lines, arcs and the chords of \
+             flattened curves, each within 0.1 mm); draw it with fewer or longer pieces"
+        ),
+    )
 }
 
 fn push_line(out: &mut Vec<Piece>, a: kurbo::Point, b: kurbo::Point) {
@@ -757,6 +784,16 @@ impl Route {
                         ),
                     ));
                 }
+            }
+            if pieces.len() + sub.pieces.len() > MAX_PIECES {
+                return Err(PathError::at(
+                    0,
+                    format!(
+                        "route[{k}] = {i}: the route would hold more than {MAX_PIECES} \
+                         pieces (each subpath's pieces, once per time the route takes it); \
+                         list a loop once (a route that ends where it starts is a loop; its laps are counted)"
+                    ),
+                ));
             }
             pieces.extend_from_slice(&sub.pieces);
         }

@@ -367,3 +367,56 @@ fn a_movable_obstacle_far_lighter_than_the_robot_is_refused() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// Issue 26 item 9: inputs under the 4 MiB file cap that cost a run gigabytes are refused by
+/// `check`, naming the file, the key and the limit: a route of 1.5 million entries (1.35 GB
+/// in `run`) and 20,000 obstacles (1.6 GB with the video); the limits themselves pass.
+#[test]
+fn routes_and_obstacles_past_their_limits_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let route = vec!["0"; 1_500_000].join(",");
+    let square = "[track]\nshape = \"path\"\npath = \"M 1 1 H 3 V 3 H 1 Z\"\nradius = 1.0\n";
+    let (out, file) = check_file(d, "route.toml", &format!("{square}route = [{route}]\n"));
+    refused(&out, &file, "track.route", "more than 500000 pieces");
+    let route = vec!["0"; 125_000].join(",");
+    let (out, _) = check_file(d, "route-ok.toml", &format!("{square}route = [{route}]\n"));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let obstacles = |n: usize| {
+        let mut t = String::from("[plant]\nmodel = \"rapier\"\n");
+        for k in 0..n {
+            let (x, y) = (
+                0.02 + 0.02 * (k % 150) as f64,
+                0.02 + 0.01 * (k / 150) as f64,
+            );
+            t.push_str(&format!(
+                "[[floor.obstacles]]\nshape = \"cable\"\ncenter = [{x:.3}, {y:.3}]\n\
+                 size = [0.005]\nheight = 0.003\n"
+            ));
+        }
+        t
+    };
+    let (out, file) = check_file(d, "many.toml", &obstacles(20_000));
+    let line = refused(
+        &out,
+        &file,
+        "floor.obstacles",
+        "at most 1000 solid obstacles",
+    );
+    assert!(line.contains("got 20000 and 0"), "{line}");
+    // Floor objects with a height count too.
+    let fault = "[[faults]]\nkind = \"floor_object\"\ncenter = [3.5, 3.5]\nsize = [0.1, 0.1]\n\
+                 height = 0.01\n";
+    let (out, file) = check_file(d, "plus.toml", &format!("{}{fault}", obstacles(1000)));
+    refused(&out, &file, "floor.obstacles", "got 1000 and 1");
+    let (out, _) = check_file(d, "ok.toml", &obstacles(1000));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
