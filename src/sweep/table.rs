@@ -92,7 +92,8 @@ pub struct RunRow {
 }
 
 impl RunRow {
-    /// The row of a run that could not be made or failed: outcome `error`, metrics NaN.
+    /// The row of a run that could not be made or failed: outcome `error`, metrics NaN
+    /// (empty cells).
     pub fn error(index: usize, values: Vec<String>, message: String) -> Self {
         RunRow {
             index,
@@ -112,7 +113,7 @@ impl RunRow {
     }
 
     /// The row of a run that a stop (SIGINT, SIGTERM) cut short or that never started:
-    /// outcome `interrupted`, metrics NaN, not a success. `sweep --resume` runs it again.
+    /// outcome `interrupted`, metrics NaN (empty cells), not a success. `sweep --resume` runs it again.
     pub fn interrupted(index: usize, values: Vec<String>) -> Self {
         RunRow {
             outcome: RunOutcome::Interrupted,
@@ -131,6 +132,17 @@ impl RunRow {
     }
 }
 
+/// A metric cell: the number as [`number`] writes it, or an empty cell where the run has no
+/// finite value (where its `summary.json` says `null`, and in `error` and `interrupted`
+/// rows), as `log.csv` writes a missing value.
+pub fn metric(x: f64) -> String {
+    if x.is_finite() {
+        number(x)
+    } else {
+        String::new()
+    }
+}
+
 /// One metric column of `sweep.csv`: its name and how a row writes its cell.
 pub struct Column {
     /// The header name.
@@ -140,7 +152,7 @@ pub struct Column {
 }
 
 /// The metric columns of `sweep.csv`, in order, after `run` and the swept keys. Numbers are
-/// written by [`number`].
+/// written by [`metric`]: empty where there is no finite value.
 pub const COLUMNS: [Column; 13] = [
     Column {
         name: "outcome",
@@ -152,43 +164,43 @@ pub const COLUMNS: [Column; 13] = [
     },
     Column {
         name: "settle_time",
-        cell: |r| r.settle_time.map(number).unwrap_or_default(),
+        cell: |r| r.settle_time.map(metric).unwrap_or_default(),
     },
     Column {
         name: "rms_e1",
-        cell: |r| number(r.rms[0]),
+        cell: |r| metric(r.rms[0]),
     },
     Column {
         name: "rms_e2",
-        cell: |r| number(r.rms[1]),
+        cell: |r| metric(r.rms[1]),
     },
     Column {
         name: "rms_e3",
-        cell: |r| number(r.rms[2]),
+        cell: |r| metric(r.rms[2]),
     },
     Column {
         name: "max_abs_e2",
-        cell: |r| number(r.max_abs_e2),
+        cell: |r| metric(r.max_abs_e2),
     },
     Column {
         name: "final_radius_error",
-        cell: |r| number(r.final_radius_error),
+        cell: |r| metric(r.final_radius_error),
     },
     Column {
         name: "time_line_lost",
-        cell: |r| number(r.time_line_lost),
+        cell: |r| metric(r.time_line_lost),
     },
     Column {
         name: "max_slip",
-        cell: |r| number(r.max_slip),
+        cell: |r| metric(r.max_slip),
     },
     Column {
         name: "time_slipping",
-        cell: |r| number(r.time_slipping),
+        cell: |r| metric(r.time_slipping),
     },
     Column {
         name: "rms_radius_error",
-        cell: |r| number(r.rms_radius_error),
+        cell: |r| metric(r.rms_radius_error),
     },
     Column {
         name: "error",
@@ -327,7 +339,7 @@ mod tests {
              rms_e3,max_abs_e2,final_radius_error,time_line_lost,max_slip,time_slipping,\
              rms_radius_error,error\n\
              0,0.1,\"[4.0, 4.0]\",left_floor,0,1.25,0.5,0.25,0.0000001,1e308,0.125,0,0,0,0.0625,\n\
-             1,0.2,\"[2.0, 1.0]\",error,0,,NaN,NaN,NaN,NaN,NaN,NaN,NaN,NaN,NaN,\
+             1,0.2,\"[2.0, 1.0]\",error,0,,,,,,,,,,,\
              \"run 1: bad, \"\"really\"\"\nbad\"\n"
         );
         // Reading it back gives the same cells, multi-line fields included.

@@ -458,3 +458,63 @@ fn merge_refuses_out_of_range_rows_and_tampered_shard_files() {
     // The untouched shards still merge.
     run_ok(&["sweep", "merge", "s0", "s1", "--out", "m"], d);
 }
+
+/// A metric cell of `sweep.csv` says what the run's `summary.json` says: the same number,
+/// or an empty cell where the summary has `null` (on a path track `rms_radius_error`, which
+/// is about the circle, was `NaN` in the table and `null` in the summary).
+#[test]
+fn metric_cells_are_empty_where_the_summary_says_null() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let oval = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenarios/tracks/oval.toml");
+    let sets = [
+        "duration=1",
+        "sensors.model=geometric",
+        "plant.model=kinematic",
+    ];
+    let quoted: Vec<String> = sets.iter().map(|s| format!("\"{s}\"")).collect();
+    std::fs::write(
+        d.join("s.toml"),
+        format!(
+            "scenario = {:?}\nset = [{}]\n[[param]]\nkey = \"seed\"\nvalues = [3, 4]\n",
+            oval.display().to_string(),
+            quoted.join(", ")
+        ),
+    )
+    .unwrap();
+    run_ok(&["sweep", "s.toml", "--out", "sw", "-q"], d);
+    let mut args = vec!["run".to_string(), oval.display().to_string()];
+    for s in sets.iter().chain(&["seed=3"]) {
+        args.extend(["--set".to_string(), s.to_string()]);
+    }
+    args.extend(["--no-video", "--quiet", "--out", "r"].map(String::from));
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    run_ok(&args, d);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("r/summary.json")).unwrap()).unwrap();
+    let csv = std::fs::read_to_string(d.join("sw/sweep.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let row: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(row[0], "0", "{csv}");
+    let mut nulls = 0;
+    for (name, cell) in header.iter().zip(&row) {
+        let Some(v) = summary.get(*name) else {
+            continue;
+        };
+        if !v.is_number() && !v.is_null() {
+            continue;
+        }
+        match v.as_f64() {
+            None => {
+                assert_eq!(*cell, "", "{name}: summary null, cell {cell:?}");
+                nulls += 1;
+            }
+            Some(x) => assert_eq!(cell.parse::<f64>().ok(), Some(x), "{name}: {cell:?}"),
+        }
+    }
+    assert!(
+        nulls >= 1,
+        "rms_radius_error is null on a path track: {summary}"
+    );
+}
