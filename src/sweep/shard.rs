@@ -217,6 +217,24 @@ fn read_shard(dir: &Path) -> Result<(ShardInfo, Table), SweepError> {
             return Err(bad(key, format!("`{k}` is not a swept key")));
         }
     }
+    let outcome = table.header.iter().position(|h| h == "outcome");
+    let interrupted = table
+        .rows
+        .iter()
+        .filter(|(_, c)| outcome.and_then(|k| c.get(k)).map(String::as_str) == Some("interrupted"))
+        .count();
+    if interrupted != info.interrupted {
+        return Err(bad(
+            "interrupted",
+            format!(
+                "{} runs, but {} holds {interrupted} interrupted rows",
+                info.interrupted,
+                csv.file_name().map_or(csv.display().to_string(), |f| f
+                    .to_string_lossy()
+                    .into_owned())
+            ),
+        ));
+    }
     for (i, _) in &table.rows {
         if *i >= info.total {
             return Err(SweepError::Merge(format!(

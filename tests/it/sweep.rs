@@ -447,6 +447,12 @@ fn merge_refuses_out_of_range_rows_and_tampered_shard_files() {
         ),
         ("shard", "\"shard\": 1", "\"shard\": 5", "key `shard`"),
         ("total", "\"total\": 4", "\"total\": 0", "key `total`"),
+        (
+            "interrupted",
+            "\"group\": null",
+            "\"group\": null, \"interrupted\": 7",
+            "key `interrupted`: 7 runs, but sweep.csv holds 0 interrupted rows",
+        ),
     ] {
         let t = copy(name);
         let js = std::fs::read_to_string(t.join("sweep.json")).unwrap();
