@@ -368,3 +368,66 @@ fn a_signal_during_set_up_ends_the_run_at_once_with_its_summary() {
     assert_eq!(log.lines().count(), 1, "the header only: {log}");
     assert!(!staging.exists());
 }
+
+/// One of the signal masks of `/proc/PID/status` (`SigCgt`: caught, `SigPnd`/`ShdPnd`:
+/// pending for the thread / the process), or None once the process is gone.
+fn signal_mask(pid: u32, field: &str) -> Option<u64> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    status.lines().find_map(|l| {
+        let v = l.strip_prefix(field)?.strip_prefix(':')?;
+        u64::from_str_radix(v.trim(), 16).ok()
+    })
+}
+
+/// A second signal ends a sweep at once: the process dies of it (no orderly exit status).
+/// The orderly end after the first signal takes only milliseconds, so the two are made to
+/// arrive together: the sweep is stopped (SIGSTOP), sent SIGINT and SIGTERM (two signals of
+/// one kind would merge into one) and continued; the first handled asks for the orderly
+/// end, the second ends the process. A try in which two threads took the two signals at the
+/// same instant (both saw no earlier signal: exit 130 or 143) tells nothing and is made
+/// again.
+#[test]
+fn a_second_signal_ends_a_sweep_at_once() {
+    use std::os::unix::process::ExitStatusExt;
+    if signal_mask(std::process::id(), "SigCgt").is_none() {
+        eprintln!("skipped: needs /proc/PID/status (Linux)");
+        return;
+    }
+    let bit = |sig: u32| 1u64 << (sig - 1);
+    let both = bit(2) | bit(15);
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    std::fs::write(d.join("s.toml"), LONG_SWEEP).unwrap();
+    let mut orderly = Vec::new();
+    for attempt in 0..5 {
+        let run = Run(Some(start_sweep(d, &format!("o{attempt}"), false, &[])));
+        let pid = run.0.as_ref().unwrap().id();
+        let t0 = Instant::now();
+        // The handlers are installed once the sweep file is read.
+        while signal_mask(pid, "SigCgt").unwrap_or(0) & both != both {
+            assert!(t0.elapsed() < Duration::from_secs(60), "no signal handlers");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let sent = Instant::now();
+        for name in ["STOP", "INT", "TERM", "CONT"] {
+            signal(run.0.as_ref().unwrap(), name);
+        }
+        let o = wait(run);
+        let took = sent.elapsed();
+        match (o.status.signal(), o.status.code()) {
+            (Some(2 | 15), _) => {
+                assert!(took < Duration::from_secs(2), "ended {took:?} after it");
+                // Nothing was written: the process ended before its orderly end.
+                assert!(!d.join(format!("o{attempt}/sweep.csv")).exists());
+                return;
+            }
+            (None, Some(c @ (130 | 143))) => orderly.push(c),
+            _ => panic!(
+                "unexpected end: {}: {}",
+                o.status,
+                String::from_utf8_lossy(&o.stderr)
+            ),
+        }
+    }
+    panic!("the sweep ended in order after two signals in every try: {orderly:?}");
+}
