@@ -368,8 +368,9 @@ impl FloorImage {
     /// fully. The bytes are those of testing every piece at every texel.
     ///
     /// A long painting (a path of many pieces) looks at the run's stop token
-    /// ([`crate::stop::requested`]) before each block and ends early when it is set, leaving
-    /// the floor part painted: the caller then checks the token ([`crate::stop::check`]).
+    /// ([`crate::stop::requested`]) before each block and each of its rows and ends early
+    /// when it is set, leaving the floor part painted: the caller then checks the token
+    /// ([`crate::stop::check`]).
     pub fn paint_path(
         &mut self,
         pieces: &[crate::geometry::path::Piece],
@@ -427,18 +428,31 @@ impl FloorImage {
                 return touched;
             }
             if rect.width() <= LEAF && rect.height() <= LEAF {
-                // Full cover once a piece is within hw - s / 2: nearer pieces change nothing.
-                let r = self.paint_sdf(rect, rgb, alpha, |p| {
-                    let mut d = f64::INFINITY;
-                    for &i in &list {
-                        d = d.min(pieces[i as usize].distance(p));
-                        if (d - hw) / s <= -0.5 {
-                            break;
-                        }
+                // Row by row, so that a stop is seen within a row's work even in a block
+                // that every piece reaches (the same texels as the block at once).
+                for y in rect.y0..rect.y1 {
+                    if y > rect.y0 && crate::stop::requested() {
+                        return touched;
                     }
-                    d - hw
-                });
-                touched = touched.union(&r);
+                    let row = TexelRect {
+                        y0: y,
+                        y1: y + 1,
+                        ..rect
+                    };
+                    // Full cover once a piece is within hw - s / 2: nearer ones change
+                    // nothing.
+                    let r = self.paint_sdf(row, rgb, alpha, |p| {
+                        let mut d = f64::INFINITY;
+                        for &i in &list {
+                            d = d.min(pieces[i as usize].distance(p));
+                            if (d - hw) / s <= -0.5 {
+                                break;
+                            }
+                        }
+                        d - hw
+                    });
+                    touched = touched.union(&r);
+                }
                 continue;
             }
             // Halve the longer side.
