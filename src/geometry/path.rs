@@ -35,6 +35,12 @@ pub const MAX_COORD: f64 = 1.0e4;
 /// [`FLATTEN_TOLERANCE`] over any floor; radii near 1e300 m made the arc draw nothing.
 pub const MAX_ARC_RADIUS: f64 = 1.0e6;
 
+/// Most pieces a path may make (lines, exact arcs and the chords of its flattened curves),
+/// and a route may hold (its subpaths' pieces, a subpath counted once per time the route
+/// takes it). The painter, the route's searches and the memory of a run grow with the
+/// pieces; 500,000 hold a 250 m line of curves flattened to 0.5 mm chords.
+pub const MAX_PIECES: usize = 500_000;
+
 /// The path commands [`PathShape::parse`] accepts, for error messages.
 pub const ALLOWED_COMMANDS: &str = "SVG path commands M L H V C S Q T A Z (upper case absolute, \
 lower case relative) with numbers in metres in {G}, starting with M";
@@ -197,9 +203,48 @@ impl Piece {
         }
     }
 
-    /// Distance from `p` to the piece, m.
+    /// Distance from `p` to the piece, m: [`Piece::nearest`]'s, to the bit, without the
+    /// heading and curvature there (the floor painter asks it for every texel near a piece).
     pub fn distance(&self, p: [f64; 2]) -> f64 {
-        self.nearest(p).distance
+        match *self {
+            Piece::Line { a, b, .. } => {
+                let d = [b[0] - a[0], b[1] - a[1]];
+                let len2 = d[0] * d[0] + d[1] * d[1];
+                let t = if len2 > 0.0 {
+                    (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let q = [a[0] + t * d[0], a[1] + t * d[1]];
+                (p[0] - q[0]).hypot(p[1] - q[1])
+            }
+            Piece::Arc {
+                center,
+                start,
+                sweep,
+                radius,
+            } => {
+                use std::f64::consts::TAU;
+                let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
+                let phi = if dx == 0.0 && dy == 0.0 {
+                    0.0
+                } else {
+                    (turn(sweep) * (dy.atan2(dx) - start)).rem_euclid(TAU)
+                };
+                if phi <= sweep.abs() {
+                    (dx.hypot(dy) - radius).abs()
+                } else {
+                    let (p0, p1) = (self.at(0.0).0, self.at(self.length()).0);
+                    let d0 = (p[0] - p0[0]).hypot(p[1] - p0[1]);
+                    let d1 = (p[0] - p1[0]).hypot(p[1] - p1[1]);
+                    if d0 <= d1 {
+                        d0
+                    } else {
+                        d1
+                    }
+                }
+            }
+        }
     }
 
     fn nearest(&self, p: [f64; 2]) -> PieceNearest {
@@ -414,6 +459,8 @@ impl PathShape {
         // The last control point of a cubic / quadratic, for S and T.
         let mut last_cubic: Option<kurbo::Point> = None;
         let mut last_quad: Option<kurbo::Point> = None;
+        // Pieces made so far, every subpath's.
+        let mut total = 0usize;
         // A segment's command letter (approximate after implicit repeats, which have none).
         for (count, seg) in svgtypes::PathParser::from(text).enumerate() {
             let seg = seg.map_err(|e| svg_error(&e, text))?;
@@ -440,6 +487,7 @@ impl PathShape {
                     Ok(())
                 }
             };
+            let before = cur.as_ref().map_or(0, |s| s.pieces.len());
             let mut pieces = Vec::new();
             let (mut next_cubic, mut next_quad) = (None, None);
             match seg {
@@ -567,8 +615,12 @@ impl PathShape {
                     push_line(&mut pieces, pos, start);
                     pos = start;
                     if let Some(s) = cur.as_mut() {
+                        total += pieces.len();
                         s.pieces.append(&mut pieces);
                         s.closed = true;
+                    }
+                    if total > MAX_PIECES {
+                        return Err(too_many_pieces(here));
                     }
                     last_cubic = None;
                     last_quad = None;
@@ -580,6 +632,10 @@ impl PathShape {
             match cur.as_mut() {
                 Some(s) => s.pieces.append(&mut pieces),
                 None => return Err(PathError::at(here, "the path must start with M")),
+            }
+            total += cur.as_ref().map_or(0, |s| s.pieces.len()) - before;
+            if total > MAX_PIECES {
+                return Err(too_many_pieces(here));
             }
         }
         if let Some(s) = cur.take() {
@@ -600,6 +656,16 @@ impl PathShape {
     pub fn pieces(&self) -> impl Iterator<Item = &Piece> {
         self.subpaths.iter().flat_map(|s| s.pieces.iter())
     }
+}
+
+fn too_many_pieces(position: usize) -> PathError {
+    PathError::at(
+        position,
+        format!(
+            "the path makes more than {MAX_PIECES} pieces (lines, arcs and the chords of \
+             flattened curves, each within 0.1 mm); draw it with fewer or longer pieces"
+        ),
+    )
 }
 
 fn push_line(out: &mut Vec<Piece>, a: kurbo::Point, b: kurbo::Point) {
@@ -718,6 +784,16 @@ impl Route {
                         ),
                     ));
                 }
+            }
+            if pieces.len() + sub.pieces.len() > MAX_PIECES {
+                return Err(PathError::at(
+                    0,
+                    format!(
+                        "route[{k}] = {i}: the route would hold more than {MAX_PIECES} \
+                         pieces (each subpath's pieces, once per time the route takes it); \
+                         list a loop once (a route that ends where it starts is a loop; its laps are counted)"
+                    ),
+                ));
             }
             pieces.extend_from_slice(&sub.pieces);
         }
@@ -866,40 +942,60 @@ impl Route {
 
     /// The nearest point to `p` among the pieces within `window` m of route distance
     /// `s_hint` (both ways, wrapping on a closed route): a robot at a crossing keeps to its
-    /// own branch. Falls back to [`Route::nearest`] when no piece is in the window.
+    /// own branch. Falls back to [`Route::nearest`] when no piece is in the window. At equal
+    /// distances the earlier piece wins. The pieces in the window are found by bisection on
+    /// the route distance, so the cost follows the window, not the route's length.
     pub fn nearest_near(&self, p: [f64; 2], s_hint: f64, window: f64) -> Nearest {
         let l = self.length;
+        let hints: &[f64] = if self.closed {
+            &[s_hint - l, s_hint, s_hint + l]
+        } else {
+            &[s_hint]
+        };
+        let n = self.pieces.len();
+        let end = |i: usize| self.starts[i] + self.pieces[i].length();
+        // Piece i is in the window of hint h when h - end(i) <= window (true from some
+        // index on, as ends grow) and starts[i] - h <= window (true up to some index).
+        let mut ranges: Vec<(usize, usize)> = hints
+            .iter()
+            .map(|&h| {
+                let lo = partition(n, |i| h - end(i) > window);
+                let hi = partition(n, |i| self.starts[i] - h <= window);
+                (lo, hi.max(lo))
+            })
+            .filter(|(lo, hi)| lo < hi)
+            .collect();
+        ranges.sort_unstable();
         let mut best: Option<(usize, PieceNearest)> = None;
-        for (i, piece) in self.pieces.iter().enumerate() {
-            let (a, b) = (self.starts[i], self.starts[i] + piece.length());
-            // Route distance from s_hint to the piece's interval.
-            let gap = |h: f64| {
-                if h < a {
-                    a - h
-                } else if h > b {
-                    h - b
-                } else {
-                    0.0
+        let mut next = 0;
+        for (lo, hi) in ranges {
+            for i in lo.max(next)..hi {
+                let q = self.pieces[i].nearest(p);
+                if best.is_none_or(|(_, b)| q.distance < b.distance) {
+                    best = Some((i, q));
                 }
-            };
-            let g = if self.closed {
-                gap(s_hint).min(gap(s_hint + l)).min(gap(s_hint - l))
-            } else {
-                gap(s_hint)
-            };
-            if g > window {
-                continue;
             }
-            let n = piece.nearest(p);
-            if best.is_none_or(|(_, b)| n.distance < b.distance) {
-                best = Some((i, n));
-            }
+            next = next.max(hi);
         }
         match best {
-            Some((i, n)) => self.result(i, n, p),
+            Some((i, q)) => self.result(i, q, p),
             None => self.nearest(p),
         }
     }
+}
+
+/// The first index in `0..n` at which `pred` is false, `pred` being true on a prefix.
+fn partition(n: usize, pred: impl Fn(usize) -> bool) -> usize {
+    let (mut lo, mut hi) = (0, n);
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if pred(mid) {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
 }
 
 /// Follows a robot along a route: the nearest point near the last one (see
@@ -994,6 +1090,52 @@ mod tests {
 
     fn close(a: f64, b: f64, tol: f64) -> bool {
         (a - b).abs() <= tol
+    }
+
+    /// The painter's short cut gives `nearest`'s distance to the bit, for lines (points
+    /// too), arcs either way round, on and off their angles, and at the centre.
+    #[test]
+    fn distance_is_the_nearest_points_to_the_bit() {
+        let pieces = [
+            Piece::Line {
+                a: [0.1, 0.2],
+                b: [1.7, -0.4],
+                curvature: 0.3,
+            },
+            Piece::Line {
+                a: [0.5, 0.5],
+                b: [0.5, 0.5],
+                curvature: 0.0,
+            },
+            Piece::Arc {
+                center: [0.3, 0.1],
+                radius: 0.7,
+                start: 2.5,
+                sweep: -4.0,
+            },
+            Piece::Arc {
+                center: [-0.2, 0.4],
+                radius: 0.05,
+                start: -7.0,
+                sweep: 6.2,
+            },
+        ];
+        let mut n = 0;
+        for i in -40..40 {
+            for j in -40..40 {
+                let p = [f64::from(i) * 0.0371, f64::from(j) * 0.0293];
+                for q in &pieces {
+                    assert_eq!(q.distance(p).to_bits(), q.nearest(p).distance.to_bits());
+                    n += 1;
+                }
+            }
+        }
+        for q in &pieces[2..] {
+            if let Piece::Arc { center, .. } = q {
+                assert_eq!(q.distance(*center), q.nearest(*center).distance);
+            }
+        }
+        assert_eq!(n, 80 * 80 * 4);
     }
 
     #[test]
@@ -1153,6 +1295,76 @@ mod tests {
         let len: f64 = st.iter().map(Piece::length).sum();
         assert!(close(len, 0.5, 1e-12), "{st:?}");
         assert!(st.iter().any(|p| p.end() == [1.25, 1.0]));
+    }
+
+    /// [`Route::nearest_near`] as it was written first: every piece, kept when its interval
+    /// of route distance comes within the window of the hint.
+    fn nearest_near_plainly(r: &Route, p: [f64; 2], s_hint: f64, window: f64) -> Nearest {
+        let l = r.length;
+        let mut best: Option<(usize, PieceNearest)> = None;
+        for (i, piece) in r.pieces.iter().enumerate() {
+            let (a, b) = (r.starts[i], r.starts[i] + piece.length());
+            let gap = |h: f64| {
+                if h < a {
+                    a - h
+                } else if h > b {
+                    h - b
+                } else {
+                    0.0
+                }
+            };
+            let g = if r.closed {
+                gap(s_hint).min(gap(s_hint + l)).min(gap(s_hint - l))
+            } else {
+                gap(s_hint)
+            };
+            if g > window {
+                continue;
+            }
+            let n = piece.nearest(p);
+            if best.is_none_or(|(_, b)| n.distance < b.distance) {
+                best = Some((i, n));
+            }
+        }
+        match best {
+            Some((i, n)) => r.result(i, n, p),
+            None => r.nearest(p),
+        }
+    }
+
+    /// The bisection finds the plain search's point: open and closed routes (the window
+    /// wrapping over the start), a crossing, hints near both ends and off the route,
+    /// windows from nothing to more than the route.
+    #[test]
+    fn nearest_near_by_bisection_is_the_plain_search() {
+        let h = 0.6 / 2f64.sqrt();
+        let eight = format!(
+            "M 0 0 L {h} {h} A 0.6 0.6 0 1 0 {h} {m} L {m} {h} A 0.6 0.6 0 1 1 {m} {m} Z",
+            m = -h
+        );
+        let wiggle = "M 0 0 Q 0.5 1 1 0 T 2 0 L 2 0.001 L 2.3 0.001 C 2.5 1 3 -1 3.5 0";
+        let routes = [
+            Route::new(&shape(&eight), &[], true).unwrap(),
+            Route::new(&shape(&eight), &[], false).unwrap(),
+            Route::new(&shape(wiggle), &[], false).unwrap(),
+            Route::circle([0.3, -0.2], 0.7),
+        ];
+        let mut checked = 0;
+        for r in &routes {
+            let l = r.length();
+            for k in 0..300 {
+                let t = f64::from(k);
+                let p = [(t * 0.37).sin() * 2.0, (t * 0.61).cos() * 1.2];
+                let hint = (t * 0.173).rem_euclid(1.3) * l - 0.15 * l;
+                for window in [0.0, 1e-3, 0.5, 2.0, 2.0 * l] {
+                    let fast = r.nearest_near(p, hint, window);
+                    let plain = nearest_near_plainly(r, p, hint, window);
+                    assert_eq!(fast, plain, "{p:?} hint {hint} window {window}");
+                    checked += 1;
+                }
+            }
+        }
+        assert_eq!(checked, 4 * 300 * 5);
     }
 
     #[test]
