@@ -1,17 +1,21 @@
 """The binding's overhead per step (a benchmark, not a test): python bindings/python/bench.py
 
 On the kinematic plant with geometric sensing (paper-fig5, started on the circle so that the
-run never ends early), it times, each best of --repeat runs of --ticks control ticks:
+run never ends early) it times, in turns and each the best of --repeat runs of --ticks
+control ticks:
 
-- the simulation's own tick: ``pixytrack bench`` on the same scenario (wall time per control
-  tick of a whole run with the SMC, no files), when the CLI is built (--cli);
-- ``Simulation.step()`` (the SMC acts) and ``Simulation.step(wheels=...)``, which return the
-  observation dict with the per-camera features;
+- the simulation's own tick, in this process: ``Simulation._tick_loop`` runs the same ticks
+  as ``step`` (``Simulation.tick`` and ``advance`` of the library) in one Rust loop, with
+  no Python between them; and ``pixytrack bench`` on the same scenario (a whole run with the
+  SMC, no files), when the CLI is built (--cli);
+- ``Simulation.step(wheels, observe=False)``, ``Simulation.step(wheels)`` (the observation,
+  its camera features not read), the same with ``obs["cameras"]`` read, and
+  ``Simulation.step()`` (the SMC acts; against the loop with the SMC);
 - the ``features`` Gymnasium environment's ``env.step`` (steps per second);
 
-and prints the overhead of each over the tick, in microseconds. ``--images`` adds the
-``images`` environment on camera sensing against the simulation's step there (and
-``pixytrack bench``).
+and prints the overhead of each over the tick, in microseconds. ``--images`` adds camera
+sensing (the pixy2 and the ideal camera): the ``images`` environment's ``env.step`` against
+the simulation's own tick there and ``pixytrack bench``.
 """
 
 import argparse
@@ -37,11 +41,8 @@ ON_CIRCLE = {
 ON_CIRCLE_WHEELS = ((1.0 - 0.365) / 0.047, (1.0 + 0.365) / 0.047)
 
 
-def best(f, repeat):
-    return min(f() for _ in range(repeat))
-
-
-def per_tick(sc, ticks, step):
+def python_loop(sc, ticks, step):
+    """Seconds per tick of `step(sim)` called `ticks` times from Python."""
     sim = pixytrack.Simulation(sc)
     t = time.perf_counter()
     for _ in range(ticks):
@@ -49,7 +50,30 @@ def per_tick(sc, ticks, step):
     return (time.perf_counter() - t) / ticks
 
 
+def rust_loop(sc, ticks, wheels):
+    """Seconds per tick of the same ticks run in one Rust loop (the simulation's own)."""
+    sim = pixytrack.Simulation(sc)
+    n, s = sim._tick_loop(ticks, wheels)
+    assert n == ticks, (n, ticks)
+    return s / n
+
+
+def env_loop(overrides, observation, ticks):
+    import gymnasium as gym
+
+    env = gym.make(
+        "pixytrack/LineFollow-v0", scenario="paper-fig5", observation=observation, set=overrides
+    )
+    a = np.array(ON_CIRCLE_WHEELS, dtype=np.float32) / env.unwrapped.scenario.max_wheel_speed
+    env.reset(seed=0)
+    t = time.perf_counter()
+    for _ in range(ticks):
+        env.step(a)
+    return (time.perf_counter() - t) / ticks
+
+
 def cli_tick(cli, overrides, repeat):
+    """`pixytrack bench`'s wall time per control tick (a whole run, set-up included)."""
     if not cli.exists():
         return None
     args = [str(cli), "bench", "paper-fig5", "--json", "--repeat", str(repeat)]
@@ -59,22 +83,14 @@ def cli_tick(cli, overrides, repeat):
     return d["wall_s"] / d["ticks"]
 
 
-def env_steps_per_s(overrides, observation, ticks, repeat):
-    import gymnasium as gym
-
-    env = gym.make(
-        "pixytrack/LineFollow-v0", scenario="paper-fig5", observation=observation, set=overrides
-    )
-    a = np.array(ON_CIRCLE_WHEELS, dtype=np.float32) / env.unwrapped.scenario.max_wheel_speed
-
-    def once():
-        env.reset(seed=0)
-        t = time.perf_counter()
-        for _ in range(ticks):
-            env.step(a)
-        return (time.perf_counter() - t) / ticks
-
-    return 1.0 / best(once, repeat)
+def best_in_turns(cases, repeat):
+    """Each case's best time, the cases run in turns (so that a change of the machine's load
+    falls on all of them)."""
+    best = {name: float("inf") for name in cases}
+    for _ in range(repeat):
+        for name, f in cases.items():
+            best[name] = min(best[name], f())
+    return best
 
 
 def main():
@@ -87,38 +103,62 @@ def main():
     p.add_argument("--images", action="store_true")
     a = p.parse_args()
 
-    duration = (a.ticks + 1) / 60.0
-    overrides = dict(ON_CIRCLE, duration=duration)
+    n = a.ticks
+    overrides = dict(ON_CIRCLE, duration=(n + 1) / 60.0)
     sc = pixytrack.Scenario.load("paper-fig5", set=overrides)
-    us = 1e6
-    lib = cli_tick(a.cli, overrides, a.repeat)
-    smc = best(lambda: per_tick(sc, a.ticks, lambda s: s.step()), a.repeat)
     w = ON_CIRCLE_WHEELS
-    wheels = best(lambda: per_tick(sc, a.ticks, lambda s: s.step(wheels=w)), a.repeat)
-    fps = env_steps_per_s(overrides, "features", a.ticks, a.repeat)
-    print(f"kinematic plant, geometric sensing, {a.ticks} ticks, best of {a.repeat}")
+    us = 1e6
+    print(f"load average before: {os.getloadavg()[0]:.2f}")
+    cases = {
+        "tick": lambda: rust_loop(sc, n, w),
+        "tick (SMC)": lambda: rust_loop(sc, n, None),
+        "step(wheels, observe=False)": lambda: python_loop(
+            sc, n, lambda s: s.step(wheels=w, observe=False)
+        ),
+        "step(wheels)": lambda: python_loop(sc, n, lambda s: s.step(wheels=w)),
+        'step(wheels)["cameras"]': lambda: python_loop(
+            sc, n, lambda s: s.step(wheels=w)["cameras"]
+        ),
+        "step()": lambda: python_loop(sc, n, lambda s: s.step()),
+        "features env.step": lambda: env_loop(overrides, "features", n),
+    }
+    t = best_in_turns(cases, a.repeat)
+    lib = cli_tick(a.cli, overrides, a.repeat)
+    print(f"kinematic plant, geometric sensing, {n} ticks, best of {a.repeat}")
+    print(f"  the simulation's own tick, in process (wheels)  {t['tick'] * us:7.2f} us")
+    print(f"  the simulation's own tick, in process (SMC)     {t['tick (SMC)'] * us:7.2f} us")
     if lib is None:
-        print(f"  (no {a.cli}: the simulation's own tick is not measured)")
+        print(f"  (no {a.cli}: pixytrack bench is not run)")
     else:
-        print(f"  the simulation's own tick (pixytrack bench): {lib * us:7.2f} us")
-    for name, t in [("Simulation.step()", smc), ("Simulation.step(wheels)", wheels)]:
-        extra = "" if lib is None else f"  overhead {(t - lib) * us:6.2f} us"
-        print(f"  {name:<38} {t * us:7.2f} us{extra}")
-    extra = "" if lib is None else f"  overhead {(1 / fps - lib) * us:6.2f} us"
-    print(f"  {'features env.step':<38} {1 / fps * us:7.2f} us"
-          f"  ({fps:,.0f} steps/s){extra}")
+        print(f"  pixytrack bench (SMC, whole run)                {lib * us:7.2f} us")
+    for name in ["step(wheels, observe=False)", "step(wheels)", 'step(wheels)["cameras"]',
+                 "step()", "features env.step"]:
+        base = t["tick (SMC)"] if name == "step()" else t["tick"]
+        rate = f"  ({1 / t[name]:,.0f} steps/s)" if name == "features env.step" else ""
+        print(f"  {name:<32} {t[name] * us:7.2f} us  overhead {(t[name] - base) * us:5.2f} us"
+              f"{rate}")
     if a.images:
-        cam = {"plant.model": "kinematic", "duration": 10.0}
-        lib = cli_tick(a.cli, dict(cam, duration=2.0), 1)
-        sc = pixytrack.Scenario.load("paper-fig5", set=cam)
-        bare = best(lambda: per_tick(sc, 60, lambda s: s.step(observe=False)), 2)
-        fps = env_steps_per_s(cam, "images", 60, 2)
-        print("camera sensing (paper-fig5, pixy2 camera, kinematic plant), a tick:")
-        if lib is not None:
-            print(f"  pixytrack bench (2 s run, set-up included) {lib * 1e3:7.2f} ms")
-        print(f"  Simulation.step(observe=False)             {bare * 1e3:7.2f} ms")
-        print(f"  images env.step                            {1e3 / fps:7.2f} ms"
-              f"  ({(1 / fps / bare - 1) * 100:+.1f} %)")
+        for model in ["pixy2", "ideal"]:
+            cam = {"plant.model": "kinematic", "sensors.model": "camera",
+                   "sensors.camera.model": model}
+            ticks = 60
+            cam_sc = pixytrack.Scenario.load("paper-fig5", set=dict(cam, duration=10.0))
+            t = best_in_turns({
+                "tick": lambda: rust_loop(cam_sc, ticks, None),
+                "images env.step": lambda: env_loop(dict(cam, duration=10.0), "images", ticks),
+            }, 3)
+            lib = cli_tick(a.cli, dict(cam, duration=(ticks + 1) / 60.0), 3)
+            print(f"camera sensing ({model} camera, kinematic plant), {ticks} ticks, best of 3:")
+            if lib is not None:
+                print(f"  pixytrack bench (whole run, set-up included) {lib * 1e3:7.2f} ms")
+            print(f"  the simulation's own tick, in process (SMC)  {t['tick'] * 1e3:7.2f} ms")
+            print(f"  images env.step                              {t['images env.step'] * 1e3:7.2f}"
+                  f" ms  ({(t['images env.step'] / t['tick'] - 1) * 100:+.1f} % over the tick"
+                  + ("" if lib is None else
+                     f", {(t['images env.step'] / lib - 1) * 100:+.1f} % over pixytrack bench")
+                  + ")")
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
+
 
 if __name__ == "__main__":
     main()

@@ -7,18 +7,20 @@
 //! names); the library's arrays are `[right, left]`. Every public name of this module is
 //! re-exported (and documented) by the Python package.
 
+mod observation;
+
 use std::path::PathBuf;
 use std::sync::{Mutex, MutexGuard};
 
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyByteArray, PyDict, PyList, PyString};
+use pyo3::types::{PyByteArray, PyDict, PyList, PyString, PyTuple};
 
 use pixytrack::config::Scenario as LibScenario;
 use pixytrack::render::AdapterPreference;
-use pixytrack::sensing::Reading;
 use pixytrack::sim::{Outcome, Simulation as LibSimulation};
-use pixytrack::vision::Features;
+
+use observation::{observe, CameraFeatures, Obs, PyObservation};
 
 /// An error and its causes as one line, `context: error: cause`, as the CLI prints it (a cause
 /// whose text the line already holds is not repeated; line breaks become spaces).
@@ -278,200 +280,66 @@ impl PyScenario {
     }
 }
 
-/// What one control tick shows: copied out of the simulation while it is locked, turned into
-/// Python objects after.
-struct Obs {
-    t: f64,
-    pose: [f64; 3],
-    /// The estimate the next control uses: errors, mode, validity bits.
-    estimate: Option<([f64; 3], &'static str, u8)>,
-    /// Per camera its main vector (x0, y0, x1, y1 in the grid), if any.
-    main: [Option<[u8; 4]>; 3],
-    encoder: [i64; 2],
-    wheel_speed: [f64; 2],
-    gyro: f64,
-    odometry: [f64; 3],
-    route: [f64; 4],
-    progress: f64,
-    outcome: Option<&'static str>,
-    /// The live outcome (`lost` once the line has been out of sight long enough, ...), for
-    /// the Gymnasium environment.
-    status: &'static str,
-}
-
-fn observe(sim: &LibSimulation, running: bool) -> Obs {
-    let st = sim.plant_state();
-    let route = sim.route_point().map_or([f64::NAN; 4], |n| {
-        [
-            n.s,
-            n.cross_track,
-            pixytrack::geometry::wrap_angle(n.heading - st.pose.theta),
-            n.curvature,
-        ]
-    });
-    let reading: Option<&Reading> = sim.current_reading();
-    let feats = reading.and_then(|r| r.features.as_deref());
-    let main = std::array::from_fn(|i| {
-        feats
-            .and_then(|f| f[i].main.as_ref())
-            .map(|v| [v.x0, v.y0, v.x1, v.y1])
-    });
-    Obs {
-        t: sim.time().min(sim.scenario().duration),
-        pose: [st.pose.x, st.pose.y, st.pose.theta],
-        estimate: reading.map(|r| {
-            (
-                r.estimate.e,
-                r.estimate.mode.as_str(),
-                r.estimate.sensors_valid,
-            )
-        }),
-        main,
-        encoder: st.encoder,
-        wheel_speed: st.wheel_speed,
-        gyro: st.gyro,
-        odometry: [st.odometry.x, st.odometry.y, st.odometry.theta],
-        route,
-        progress: sim.route_progress(),
-        outcome: (!running).then(|| sim.outcome().as_str()),
-        status: sim.outcome().as_str(),
-    }
-}
-
-/// The features of one camera as `pixytrack extract --json` prints them (the same keys and
-/// values as their serde form; `features_match_their_json` in the tests holds them equal),
-/// built by hand with interned keys: a generic serde conversion costs several times more per
-/// step.
-fn features_py<'py>(py: Python<'py>, f: &Features) -> PyResult<Bound<'py, PyDict>> {
-    use pyo3::intern;
-    let vector = |v: &pixytrack::vision::Vector| -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(py);
-        d.set_item(intern!(py, "x0"), v.x0)?;
-        d.set_item(intern!(py, "y0"), v.y0)?;
-        d.set_item(intern!(py, "x1"), v.x1)?;
-        d.set_item(intern!(py, "y1"), v.y1)?;
-        d.set_item(intern!(py, "index"), v.index)?;
-        d.set_item(intern!(py, "flags"), v.flags)?;
-        Ok(d)
-    };
-    let intersection = |x: &pixytrack::vision::Intersection| -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(py);
-        d.set_item(intern!(py, "x"), x.x)?;
-        d.set_item(intern!(py, "y"), x.y)?;
-        d.set_item(intern!(py, "n"), x.n)?;
-        let branches = PyList::empty(py);
-        for b in &x.branches {
-            let bd = PyDict::new(py);
-            bd.set_item(intern!(py, "index"), b.index)?;
-            bd.set_item(intern!(py, "angle"), b.angle)?;
-            branches.append(bd)?;
-        }
-        d.set_item(intern!(py, "branches"), branches)?;
-        Ok(d)
-    };
-    let d = PyDict::new(py);
-    d.set_item(intern!(py, "timestamp_ms"), f.timestamp_ms)?;
-    d.set_item(
-        intern!(py, "main"),
-        f.main.as_ref().map(vector).transpose()?,
-    )?;
-    let vectors = PyList::empty(py);
-    for v in &f.vectors {
-        vectors.append(vector(v)?)?;
-    }
-    d.set_item(intern!(py, "vectors"), vectors)?;
-    let inters = PyList::empty(py);
-    for x in &f.intersections {
-        inters.append(intersection(x)?)?;
-    }
-    d.set_item(intern!(py, "intersections"), inters)?;
-    d.set_item(
-        intern!(py, "main_intersection"),
-        f.main_intersection.as_ref().map(intersection).transpose()?,
-    )?;
-    let codes = PyList::empty(py);
-    for c in &f.barcodes {
-        let cd = PyDict::new(py);
-        cd.set_item(intern!(py, "x"), c.x)?;
-        cd.set_item(intern!(py, "y"), c.y)?;
-        cd.set_item(intern!(py, "flags"), c.flags)?;
-        cd.set_item(intern!(py, "code"), c.code)?;
-        codes.append(cd)?;
-    }
-    d.set_item(intern!(py, "barcodes"), codes)?;
-    Ok(d)
-}
-
-/// The observation dict of `sim` now (its features read in place, not copied).
-fn obs_dict<'py>(py: Python<'py>, st: &State) -> PyResult<Bound<'py, PyDict>> {
-    let feats = st.sim.current_reading().and_then(|r| r.features.as_deref());
-    observe(&st.sim, st.running).to_dict(py, feats)
-}
-
-impl Obs {
-    fn to_dict<'py>(
-        &self,
-        py: Python<'py>,
-        features: Option<&[Features; 3]>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        use pyo3::intern;
-        let d = PyDict::new(py);
-        d.set_item(intern!(py, "t"), self.t)?;
-        d.set_item(intern!(py, "x"), self.pose[0])?;
-        d.set_item(intern!(py, "y"), self.pose[1])?;
-        d.set_item(intern!(py, "theta"), self.pose[2])?;
-        let nan = f64::NAN;
-        let (e, mode, valid) = match self.estimate {
-            Some((e, mode, valid)) => (e, Some(mode), valid),
-            None => ([nan; 3], None, 0),
-        };
-        d.set_item(intern!(py, "e1"), e[0])?;
-        d.set_item(intern!(py, "e2"), e[1])?;
-        d.set_item(intern!(py, "e3"), e[2])?;
-        d.set_item(intern!(py, "mode"), mode)?;
-        d.set_item(intern!(py, "sensors_valid"), valid)?;
-        let cams = match features {
-            Some(f) => Some(PyList::new(
-                py,
-                f.iter()
-                    .map(|f| features_py(py, f))
-                    .collect::<PyResult<Vec<_>>>()?,
-            )?),
-            None => None,
-        };
-        d.set_item(intern!(py, "cameras"), cams)?;
-        d.set_item(intern!(py, "enc_left"), self.encoder[1])?;
-        d.set_item(intern!(py, "enc_right"), self.encoder[0])?;
-        d.set_item(intern!(py, "w_left_meas"), self.wheel_speed[1])?;
-        d.set_item(intern!(py, "w_right_meas"), self.wheel_speed[0])?;
-        d.set_item(intern!(py, "gyro"), self.gyro)?;
-        d.set_item(intern!(py, "x_odo"), self.odometry[0])?;
-        d.set_item(intern!(py, "y_odo"), self.odometry[1])?;
-        d.set_item(intern!(py, "theta_odo"), self.odometry[2])?;
-        d.set_item(intern!(py, "s"), self.route[0])?;
-        d.set_item(intern!(py, "cross_track"), self.route[1])?;
-        d.set_item(intern!(py, "heading_error"), self.route[2])?;
-        d.set_item(intern!(py, "curvature"), self.route[3])?;
-        d.set_item(intern!(py, "progress"), self.progress)?;
-        d.set_item(intern!(py, "outcome"), self.outcome)?;
-        Ok(d)
-    }
-}
-
-/// What `_step_env` returns: the observation array, the route progress (m), the cross-track
+/// What `_env_step` returns: the observation array, the route progress (m), the cross-track
 /// error (m), the time (s), the live outcome and whether the run goes on.
 type EnvStep<'py> = (Bound<'py, PyAny>, f64, f64, f64, &'static str, bool);
+
+/// What `_env_obs` returns: as [`EnvStep`] without whether the run goes on.
+type EnvObs<'py> = (Bound<'py, PyAny>, f64, f64, f64, &'static str);
 
 /// What `_run` returns: the summary JSON, the column names, the cells, the estimate modes.
 type RunResult<'py> = (String, Vec<String>, Bound<'py, PyAny>, Vec<&'static str>);
 
-/// Pixels and their array shape.
-type Pixels<'py> = (Bound<'py, PyAny>, Vec<usize>);
+/// Pixels (a `bytearray`, which numpy wraps without a copy) and their array shape.
+type Pixels<'py> = (Bound<'py, PyByteArray>, Vec<usize>);
 
-/// Numbers as the bytes of a native-endian array (numpy reads them without a copy).
-fn f32_bytes<'py>(py: Python<'py>, v: &[f32]) -> Bound<'py, PyAny> {
-    let b: Vec<u8> = v.iter().flat_map(|x| x.to_ne_bytes()).collect();
-    PyByteArray::new(py, &b).into_any()
+/// RGBA pixels (`rgba`, 4 bytes a pixel, one buffer after another) as the RGB bytes of an
+/// array of `shape`: one copy, straight into the `bytearray` the array will wrap.
+fn rgb_pixels<'a, 'py>(
+    py: Python<'py>,
+    rgba: impl IntoIterator<Item = &'a [u8]>,
+    shape: Vec<usize>,
+) -> PyResult<Pixels<'py>> {
+    let n: usize = shape.iter().product();
+    let data = PyByteArray::new_with(py, n, |out| {
+        let mut rgb = out.chunks_exact_mut(3);
+        for buf in rgba {
+            for (px, o) in buf.chunks_exact(4).zip(&mut rgb) {
+                o.copy_from_slice(&px[..3]);
+            }
+        }
+        Ok(())
+    })?;
+    Ok((data, shape))
+}
+
+/// The three working images the line programs read at the last camera frame, one after
+/// another (all zero for a dead camera), as the sensing keeps them: copied once, into the
+/// `bytearray` numpy wraps.
+fn working_pixels<'py>(py: Python<'py>, st: &State) -> PyResult<Pixels<'py>> {
+    if st.sim.scenario().sensors.model != pixytrack::config::SensorModel::Camera {
+        return Err(no_images(st));
+    }
+    let n = pixytrack::pixy2::WORK_HEIGHT * pixytrack::pixy2::WORK_WIDTH;
+    let data = PyByteArray::new_with(py, 3 * n, |out| {
+        for (i, o) in out.chunks_exact_mut(n).enumerate() {
+            if let Some(img) = st.sim.sensing().working_image(i) {
+                o.copy_from_slice(img.pixels());
+            }
+        }
+        Ok(())
+    })?;
+    Ok((data, WORKING_SHAPE.to_vec()))
+}
+
+/// Numbers as the bytes of a native-endian `float32` array (numpy wraps them without a copy).
+fn f32_bytes<'py>(py: Python<'py>, v: &[f32]) -> PyResult<Bound<'py, PyByteArray>> {
+    PyByteArray::new_with(py, 4 * v.len(), |out| {
+        for (o, x) in out.chunks_exact_mut(4).zip(v) {
+            o.copy_from_slice(&x.to_ne_bytes());
+        }
+        Ok(())
+    })
 }
 
 /// The simulation and whether it still runs.
@@ -485,6 +353,45 @@ struct State {
     scene: Option<pixytrack::scene::SharedScene>,
     /// Video frames rendered so far.
     frames: u64,
+    /// The exposure time (s) and the features of the camera frame the last observation
+    /// showed (the next shares them while the controller reads the same frame).
+    features: Option<(f64, CameraFeatures)>,
+}
+
+impl State {
+    /// What the simulation shows now.
+    fn observe(&mut self) -> Obs {
+        observe(&self.sim, self.running, Some(&mut self.features))
+    }
+
+    /// What the simulation shows now without the cameras' features (each camera's main
+    /// vector only: what the Gymnasium arrays need).
+    fn observe_lean(&self) -> Obs {
+        observe(&self.sim, self.running, None)
+    }
+
+    /// Advances one control tick (with `wheels`, `[right, left]` rad/s, or the scenario's
+    /// controller) to the next control tick, keeping the finished tick's log row.
+    fn tick(&mut self, wheels: Option<[f64; 2]>) -> PyResult<()> {
+        if !self.running {
+            return Err(PyRuntimeError::new_err(format!(
+                "the run has ended (outcome {}, t = {} s): call reset() to start again",
+                self.sim.outcome().as_str(),
+                self.sim.time().min(self.sim.scenario().duration)
+            )));
+        }
+        let row = self
+            .sim
+            .tick(wheels)
+            .map_err(|e| runtime_error(&e))?
+            .ok_or_else(|| PyRuntimeError::new_err("the run has ended"))?;
+        self.running = self.sim.advance().map_err(|e| runtime_error(&e))?;
+        if !self.running {
+            self.sim.finish_controller();
+        }
+        self.last_row = Some(row);
+        Ok(())
+    }
 }
 
 /// One simulation, stepped one control tick at a time.
@@ -504,6 +411,7 @@ fn start(sc: &LibScenario) -> Result<State, pixytrack::sim::SimError> {
         last_row: None,
         scene: None,
         frames: 0,
+        features: None,
     })
 }
 
@@ -516,6 +424,21 @@ fn wheels_arg(w: &Bound<'_, PyAny>) -> PyResult<[f64; 2]> {
             w.repr().map_or_else(|_| "?".to_string(), |r| r.to_string())
         ))
     };
+    // The common case first: a tuple or list of two numbers.
+    if let Ok(t) = w.cast::<PyTuple>() {
+        if t.len() == 2 {
+            if let (Ok(l), Ok(r)) = (
+                t.get_item(0)?.extract::<f64>(),
+                t.get_item(1)?.extract::<f64>(),
+            ) {
+                return if l.is_finite() && r.is_finite() {
+                    Ok([r, l])
+                } else {
+                    Err(bad())
+                };
+            }
+        }
+    }
     if w.is_instance_of::<PyString>() {
         return Err(bad());
     }
@@ -536,6 +459,21 @@ fn wheels_arg(w: &Bound<'_, PyAny>) -> PyResult<[f64; 2]> {
     }
 }
 
+/// The shape of the three working images, (3, 104, 636).
+const WORKING_SHAPE: [usize; 3] = [
+    3,
+    pixytrack::pixy2::WORK_HEIGHT,
+    pixytrack::pixy2::WORK_WIDTH,
+];
+
+/// The error of asking a simulation without camera sensing for images.
+fn no_images(st: &State) -> PyErr {
+    PyValueError::new_err(format!(
+        "images: the scenario's sensors.model is {:?}: only \"camera\" renders images",
+        format!("{:?}", st.sim.scenario().sensors.model).to_lowercase()
+    ))
+}
+
 impl PySimulation {
     fn lock(&self) -> PyResult<MutexGuard<'_, Option<State>>> {
         self.state
@@ -549,36 +487,75 @@ impl PySimulation {
         sc
     }
 
-    /// Advances one control tick without the GIL and returns what the next tick shows (the
-    /// finished tick's log row is kept as `last_row`).
-    fn step_inner(&self, py: Python<'_>, wheels: Option<[f64; 2]>) -> PyResult<Obs> {
+    /// Advances one control tick without the GIL and returns what the next tick shows, if
+    /// `want` (the finished tick's log row is kept as `last_row`).
+    fn step_inner(
+        &self,
+        py: Python<'_>,
+        wheels: Option<[f64; 2]>,
+        want: bool,
+    ) -> PyResult<Option<Obs>> {
         py.detach(|| {
-            let mut guard = self
-                .state
-                .lock()
-                .map_err(|_| PyRuntimeError::new_err("the simulation failed in another thread"))?;
-            let st = guard
-                .as_mut()
-                .ok_or_else(|| PyRuntimeError::new_err("the simulation was not started"))?;
-            if !st.running {
-                return Err(PyRuntimeError::new_err(format!(
-                    "the run has ended (outcome {}, t = {} s): call reset() to start again",
-                    st.sim.outcome().as_str(),
-                    st.sim.time().min(st.sim.scenario().duration)
-                )));
-            }
-            let row = st
-                .sim
-                .tick(wheels)
-                .map_err(|e| runtime_error(&e))?
-                .ok_or_else(|| PyRuntimeError::new_err("the run has ended"))?;
-            st.running = st.sim.advance().map_err(|e| runtime_error(&e))?;
-            if !st.running {
-                st.sim.finish_controller();
-            }
-            st.last_row = Some(row);
-            Ok(observe(&st.sim, st.running))
+            let mut guard = self.lock()?;
+            let st = started(&mut guard)?;
+            st.tick(wheels)?;
+            Ok(want.then(|| st.observe()))
         })
+    }
+}
+
+/// The state of a started simulation.
+fn started<'a>(g: &'a mut MutexGuard<'_, Option<State>>) -> PyResult<&'a mut State> {
+    g.as_mut()
+        .ok_or_else(|| PyRuntimeError::new_err("the simulation was not started"))
+}
+
+/// The Gymnasium action `(left, right)`, fractions of the maximum wheel speed: a numpy array
+/// or a sequence of shape (2,), finite; clipped to [-1, 1].
+fn env_action(a: &Bound<'_, PyAny>) -> PyResult<[f64; 2]> {
+    use pyo3::intern;
+    let py = a.py();
+    let shape_error = || {
+        let shape = py
+            .import("numpy")
+            .and_then(|np| np.getattr("shape")?.call1((a,)))
+            .and_then(|s| Ok(s.repr()?.to_string()))
+            .unwrap_or_else(|_| "an unknown shape".to_string());
+        PyValueError::new_err(format!("action: expected shape (2,), got {shape}"))
+    };
+    let seq = if a.is_instance_of::<PyTuple>() || a.is_instance_of::<PyList>() {
+        a.clone()
+    } else if let Ok(ndim) = a.getattr(intern!(py, "ndim")) {
+        // A numpy array: one dimension, read as Python floats.
+        if ndim.extract::<i64>().ok() != Some(1) {
+            return Err(shape_error());
+        }
+        a.call_method0(intern!(py, "tolist"))?
+    } else {
+        a.clone()
+    };
+    let v = match seq.extract::<Vec<f64>>().as_deref() {
+        Ok([l, r]) => [*l, *r],
+        _ => return Err(shape_error()),
+    };
+    if !(v[0].is_finite() && v[1].is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "action: must be finite, got [{}, {}]",
+            py_float(v[0]),
+            py_float(v[1])
+        )));
+    }
+    Ok(v.map(|x| x.clamp(-1.0, 1.0)))
+}
+
+/// A float as Python prints it (`nan`, `inf`, `-inf`, `0.5`).
+fn py_float(x: f64) -> String {
+    if x.is_nan() {
+        "nan".into()
+    } else if x.is_infinite() {
+        if x > 0.0 { "inf" } else { "-inf" }.into()
+    } else {
+        format!("{x:?}")
     }
 }
 
@@ -604,7 +581,7 @@ impl PySimulation {
     /// Starts again from the start pose (with `seed`, else the seed of the last start) and
     /// returns the first tick's observation.
     #[pyo3(signature = (seed=None))]
-    fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> PyResult<Bound<'py, PyDict>> {
+    fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<PyObservation> {
         if let Some(s) = seed {
             self.seed = s;
         }
@@ -616,54 +593,41 @@ impl PySimulation {
                 old.sim.finish_controller();
             }
         }
-        let st = py.detach(|| start(&sc)).map_err(|e| runtime_error(&e))?;
-        let obs = obs_dict(py, &st);
+        let mut st = py.detach(|| start(&sc)).map_err(|e| runtime_error(&e))?;
+        let obs = st.observe();
         *self.lock()? = Some(st);
-        obs
+        Ok(PyObservation::new(obs))
     }
 
     /// The features of the current tick as JSON, as `pixytrack extract --json` prints each
     /// camera's (a list of three; for the tests).
     fn _features_json(&self) -> PyResult<String> {
-        let g = self.lock()?;
-        let st = g
-            .as_ref()
-            .ok_or_else(|| PyRuntimeError::new_err("the simulation was not started"))?;
+        let mut g = self.lock()?;
+        let st = started(&mut g)?;
         let f = st.sim.current_reading().and_then(|r| r.features.as_deref());
         serde_json::to_string(&f).map_err(|e| PyRuntimeError::new_err(e.to_string()))
     }
 
     /// The observation at the current control tick (before its control).
-    fn observe<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let g = self.lock()?;
-        let st = g
-            .as_ref()
-            .ok_or_else(|| PyRuntimeError::new_err("the simulation was not started"))?;
-        obs_dict(py, st)
+    fn observe(&self) -> PyResult<PyObservation> {
+        let mut g = self.lock()?;
+        Ok(PyObservation::new(started(&mut g)?.observe()))
     }
 
     /// Advances one control tick (1 / `controller.rate` s) and returns the next tick's
     /// observation: with `wheels=(w_left, w_right)` (rad/s, limited to
     /// `robot.max_wheel_speed`) held over the tick, or with the scenario's own controller
     /// when `wheels` is None. The GIL is released while the simulation steps. With
-    /// `observe=False` it returns None (the cheapest step: `observe()` gives the dict later).
+    /// `observe=False` it returns None (`observe()` gives the observation later).
     #[pyo3(signature = (wheels=None, observe=true))]
-    fn step<'py>(
+    fn step(
         &self,
-        py: Python<'py>,
-        wheels: Option<&Bound<'py, PyAny>>,
+        py: Python<'_>,
+        wheels: Option<&Bound<'_, PyAny>>,
         observe: bool,
-    ) -> PyResult<Option<Bound<'py, PyDict>>> {
+    ) -> PyResult<Option<PyObservation>> {
         let w = wheels.map(wheels_arg).transpose()?;
-        self.step_inner(py, w)?;
-        if !observe {
-            return Ok(None);
-        }
-        let g = self.lock()?;
-        let st = g
-            .as_ref()
-            .ok_or_else(|| PyRuntimeError::new_err("the simulation was not started"))?;
-        obs_dict(py, st).map(Some)
+        Ok(self.step_inner(py, w, observe)?.map(PyObservation::new))
     }
 
     /// As `step`, and returns the finished tick's row of `log.csv` as a dict of column name to
@@ -674,32 +638,49 @@ impl PySimulation {
         &self,
         py: Python<'py>,
         wheels: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
+    ) -> PyResult<(PyObservation, Bound<'py, PyDict>)> {
         let w = wheels.map(wheels_arg).transpose()?;
-        self.step_inner(py, w)?;
-        let g = self.lock()?;
-        let st = g
-            .as_ref()
-            .ok_or_else(|| PyRuntimeError::new_err("the simulation was not started"))?;
+        let obs = self.step_inner(py, w, true)?;
+        let mut g = self.lock()?;
+        let st = started(&mut g)?;
+        let obs = obs.unwrap_or_else(|| st.observe());
         let row = st
             .last_row
             .as_ref()
             .ok_or_else(|| PyRuntimeError::new_err("no tick has run"))?;
-        Ok((obs_dict(py, st)?, row_dict(py, row, st.sim.ext_columns())?))
+        Ok((
+            PyObservation::new(obs),
+            row_dict(py, row, st.sim.ext_columns())?,
+        ))
     }
 
-    /// The Gymnasium environment's step: `(obs_kind_array, progress, cross_track, t,
-    /// status, running)` without building the dict. `kind`: 0 features, 1 state, 2 none.
-    #[pyo3(signature = (wheels, kind))]
-    fn _step_env<'py>(
+    /// The Gymnasium environment's step, with its action (`(left, right)` in [-1, 1] of
+    /// `robot.max_wheel_speed`, checked and clipped here): `(obs_array, progress,
+    /// cross_track, t, status, running)`. `kind`: 0 features, 1 state, 2 the working images.
+    #[pyo3(signature = (action, kind))]
+    fn _env_step<'py>(
         &self,
         py: Python<'py>,
-        wheels: Option<&Bound<'py, PyAny>>,
+        action: &Bound<'py, PyAny>,
         kind: u8,
     ) -> PyResult<EnvStep<'py>> {
-        let w = wheels.map(wheels_arg).transpose()?;
-        let obs = self.step_inner(py, w)?;
-        let arr = env_array(py, &obs, kind)?;
+        let [l, r] = env_action(action)?;
+        let m = self.scenario.robot.max_wheel_speed;
+        let obs = py.detach(|| {
+            let mut g = self.lock()?;
+            let st = started(&mut g)?;
+            st.tick(Some([r * m, l * m]))?;
+            PyResult::Ok(st.observe_lean())
+        })?;
+        let arr = if kind == 2 {
+            // Copied straight into the array's memory, with the GIL (the images are read
+            // after the tick, as `images(working=True)` would).
+            working_pixels(py, started(&mut self.lock()?)?)?
+                .0
+                .into_any()
+        } else {
+            env_array(py, &obs, kind)?
+        };
         Ok((
             arr,
             obs.progress,
@@ -710,63 +691,78 @@ impl PySimulation {
         ))
     }
 
-    /// The observation array of the Gymnasium environment at the current tick (`kind` as in
-    /// `_step_env`).
-    fn _env_obs<'py>(&self, py: Python<'py>, kind: u8) -> PyResult<Bound<'py, PyAny>> {
-        let g = self.lock()?;
-        let st = g
-            .as_ref()
-            .ok_or_else(|| PyRuntimeError::new_err("the simulation was not started"))?;
-        let obs = observe(&st.sim, st.running);
-        drop(g);
-        env_array(py, &obs, kind)
+    /// The Gymnasium environment's first observation: `(obs_array, progress, cross_track,
+    /// t, status)` at the current tick (`kind` as in `_env_step`).
+    fn _env_obs<'py>(&self, py: Python<'py>, kind: u8) -> PyResult<EnvObs<'py>> {
+        let mut g = self.lock()?;
+        let st = started(&mut g)?;
+        let obs = st.observe_lean();
+        let arr = if kind == 2 {
+            working_pixels(py, st)?.0.into_any()
+        } else {
+            env_array(py, &obs, kind)?
+        };
+        Ok((arr, obs.progress, obs.route[1], obs.t, obs.status))
+    }
+
+    /// Runs `ticks` control ticks (fewer if the run ends first) as `step` does, all in Rust:
+    /// the simulation's own cost of a step, for the benchmark. `wheels` as in `step`; with
+    /// `observe`, each tick's observation is also copied out of the simulation (not turned
+    /// into Python objects). Returns `(ticks run, wall seconds)`.
+    #[pyo3(signature = (ticks, wheels=None, observe=false))]
+    fn _tick_loop(
+        &self,
+        py: Python<'_>,
+        ticks: u64,
+        wheels: Option<&Bound<'_, PyAny>>,
+        observe: bool,
+    ) -> PyResult<(u64, f64)> {
+        let w = wheels.map(wheels_arg).transpose()?;
+        py.detach(|| {
+            let mut g = self.lock()?;
+            let st = started(&mut g)?;
+            let t0 = std::time::Instant::now();
+            let mut n = 0;
+            while n < ticks && st.running {
+                st.tick(w)?;
+                if observe {
+                    std::hint::black_box(st.observe());
+                }
+                n += 1;
+            }
+            Ok((n, t0.elapsed().as_secs_f64()))
+        })
     }
 
     /// The three Pixy2 views of the last camera frame as bytes and their shape (`uint8`): the
     /// 316 x 208 RGB video frames, (3, 208, 316, 3); with `working=True` the 636 x 104 working
-    /// images the line program reads, (3, 104, 636). Copied once out of the simulation into a
-    /// fresh `bytearray` (the simulation reuses its buffers), which numpy wraps without a
-    /// copy. Needs `sensors.model = "camera"`.
+    /// images the line program reads, (3, 104, 636). Copied once out of the simulation (which
+    /// reuses its buffers) into a fresh `bytearray`, which numpy wraps without a copy. Needs
+    /// `sensors.model = "camera"`.
     #[pyo3(signature = (working=false))]
     fn _images<'py>(&self, py: Python<'py>, working: bool) -> PyResult<Pixels<'py>> {
-        let g = self.lock()?;
-        let st = g
-            .as_ref()
-            .ok_or_else(|| PyRuntimeError::new_err("the simulation was not started"))?;
-        let no_images = || {
-            PyValueError::new_err(format!(
-                "images: the scenario's sensors.model is {:?}: only \"camera\" renders images",
-                format!("{:?}", st.sim.scenario().sensors.model).to_lowercase()
-            ))
-        };
-        if st.sim.scenario().sensors.model != pixytrack::config::SensorModel::Camera {
-            return Err(no_images());
-        }
+        let mut g = self.lock()?;
+        let st = started(&mut g)?;
         if working {
-            // What each line program read (all zero for a dead camera), kept by the sensing.
-            let (h, w) = (pixytrack::pixy2::WORK_HEIGHT, pixytrack::pixy2::WORK_WIDTH);
-            let mut data = vec![0u8; 3 * h * w];
-            for (i, out) in data.chunks_exact_mut(h * w).enumerate() {
-                if let Some(img) = st.sim.sensing().working_image(i) {
-                    out.copy_from_slice(img.pixels());
-                }
-            }
-            drop(g);
-            return Ok((PyByteArray::new(py, &data).into_any(), vec![3, h, w]));
+            return working_pixels(py, st);
+        }
+        if st.sim.scenario().sensors.model != pixytrack::config::SensorModel::Camera {
+            return Err(no_images(st));
         }
         // The video views are made from the exposure on this first call (runs that keep no
         // frames never make them).
-        let frame = st.sim.sensing().camera_frame().ok_or_else(no_images)?;
+        let frame = st
+            .sim
+            .sensing()
+            .camera_frame()
+            .ok_or_else(|| no_images(st))?;
         let (w, h) = frame.images[0].dimensions();
-        let (w, h) = (w as usize, h as usize);
-        let mut data = Vec::with_capacity(3 * h * w * 3);
-        for img in &frame.images {
-            for px in img.as_raw().chunks_exact(4) {
-                data.extend_from_slice(&px[..3]);
-            }
-        }
-        drop(g);
-        Ok((PyByteArray::new(py, &data).into_any(), vec![3, h, w, 3]))
+        let shape = vec![3, h as usize, w as usize, 3];
+        rgb_pixels(
+            py,
+            frame.images.iter().map(|i| i.as_raw().as_slice()),
+            shape,
+        )
     }
 
     /// The video frame of now, as `pixytrack run`'s video shows it: the overview with the
@@ -793,12 +789,8 @@ impl PySimulation {
             st.frames += 1;
             Ok::<_, PyErr>(img)
         })?;
-        let (w, h) = (img.width() as usize, img.height() as usize);
-        let mut data = Vec::with_capacity(w * h * 3);
-        for px in img.as_raw().chunks_exact(4) {
-            data.extend_from_slice(&px[..3]);
-        }
-        Ok((PyByteArray::new(py, &data).into_any(), vec![h, w, 3]))
+        let shape = vec![img.height() as usize, img.width() as usize, 3];
+        rgb_pixels(py, [img.as_raw().as_slice()], shape)
     }
 
     /// Simulated time now, s.
@@ -912,7 +904,7 @@ fn env_array<'py>(py: Python<'py>, obs: &Obs, kind: u8) -> PyResult<Bound<'py, P
                     ];
                 }
             }
-            Ok(f32_bytes(py, a.as_flattened()))
+            Ok(f32_bytes(py, a.as_flattened())?.into_any())
         }
         1 => {
             let (e, valid) = obs.estimate.map_or(([0.0; 3], 0), |(e, _, v)| (e, v));
@@ -928,11 +920,8 @@ fn env_array<'py>(py: Python<'py>, obs: &Obs, kind: u8) -> PyResult<Bound<'py, P
                 obs.wheel_speed[0],
                 obs.gyro,
             ];
-            let a: Vec<f32> = v
-                .iter()
-                .map(|x| if x.is_finite() { *x as f32 } else { 0.0 })
-                .collect();
-            Ok(f32_bytes(py, &a))
+            let a = v.map(|x| if x.is_finite() { x as f32 } else { 0.0 });
+            Ok(f32_bytes(py, &a)?.into_any())
         }
         _ => Ok(py.None().into_bound(py)),
     }
@@ -1014,6 +1003,7 @@ fn _pixytrack(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", version())?;
     m.add_class::<PyScenario>()?;
     m.add_class::<PySimulation>()?;
+    m.add_class::<PyObservation>()?;
     m.add_function(wrap_pyfunction!(_run, m)?)?;
     Ok(())
 }

@@ -13,17 +13,21 @@ this package only converts.
 
 from __future__ import annotations
 
+import collections.abc
 import json
 import os
 from typing import Any, Optional, Tuple, Union
 
 import numpy as np
 
-from ._pixytrack import Scenario, __version__
+from ._pixytrack import Observation, Scenario, __version__
 from ._pixytrack import Simulation as _Simulation
 from ._pixytrack import _run
 
-__all__ = ["Scenario", "Simulation", "run", "LOG_DTYPES", "__version__"]
+__all__ = ["Observation", "Scenario", "Simulation", "run", "LOG_DTYPES", "__version__"]
+
+# An observation is a read-only mapping (isinstance(obs, collections.abc.Mapping)).
+collections.abc.Mapping.register(Observation)
 
 #: The numpy types of ``log.csv``'s columns that are not ``float64`` (in the structured array
 #: ``run`` returns): counts, flags and the estimate mode.
@@ -55,7 +59,9 @@ class Simulation(_Simulation):
     - ``observe()``: the observation at the current tick.
     - ``images(working=False)``: the cameras' views as ``uint8`` arrays.
 
-    An observation is a dict: ``t`` (s), the true pose ``x``, ``y`` (m), ``theta`` (rad); the
+    An observation (``pixytrack.Observation``) is a read-only mapping, read as a dict
+    (``obs["t"]``, ``dict(obs)``, ``obs.items()``, equal to a dict of the same items) or by
+    attribute (``obs.t``): ``t`` (s), the true pose ``x``, ``y`` (m), ``theta`` (rad); the
     estimate ``e1``, ``e2`` (m), ``e3`` (rad), ``mode``, ``sensors_valid`` (bits); ``cameras``:
     per camera the line program's features as ``pixytrack extract --json`` prints them
     (``main``, ``vectors``, ``intersections``, ``barcodes``, ...; None for truth sensing);
@@ -75,7 +81,7 @@ class Simulation(_Simulation):
         out of the simulation, wrapped by numpy without a second copy.
         """
         data, shape = self._images(working)
-        return np.frombuffer(data, dtype=np.uint8).reshape(shape)
+        return np.ndarray(shape, np.uint8, data)
 
     def render(self) -> np.ndarray:
         """The video frame of now, as ``pixytrack run``'s video shows it: the overview with the
@@ -83,7 +89,7 @@ class Simulation(_Simulation):
         it, and the last tick's caption; ``uint8`` RGB of shape (H, W, 3). Without camera
         sensing, the first call opens a renderer."""
         data, shape = self._render()
-        return np.frombuffer(data, dtype=np.uint8).reshape(shape)
+        return np.ndarray(shape, np.uint8, data)
 
 
 def _log_array(columns, values, modes) -> np.ndarray:

@@ -31,7 +31,6 @@ set={...})`` (after ``import pixytrack``, which registers it).
 
 from __future__ import annotations
 
-import math
 from typing import Any, Optional
 
 import gymnasium as gym
@@ -80,7 +79,6 @@ class LineFollowEnv(gym.Env):
         self.cross_track_weight = float(cross_track_weight)
         self._kind = _KINDS[observation]
         self._dt = 1.0 / sc.control_rate
-        self._max_wheel = sc.max_wheel_speed
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         if observation == "features":
             self.observation_space = spaces.Box(0.0, 1.0, shape=(3, 5), dtype=np.float32)
@@ -90,16 +88,11 @@ class LineFollowEnv(gym.Env):
             )
         else:
             self.observation_space = spaces.Box(0, 255, shape=(3, 104, 636), dtype=np.uint8)
+        self._shape = self.observation_space.shape
+        self._dtype = self.observation_space.dtype
         self.metadata = dict(self.metadata, render_fps=int(round(sc.control_rate)))
         self._sim: Optional[Simulation] = None
         self._progress = 0.0
-
-    def _obs(self, arr) -> np.ndarray:
-        if self._kind == 0:
-            return np.frombuffer(arr, dtype=np.float32).reshape(3, 5)
-        if self._kind == 1:
-            return np.frombuffer(arr, dtype=np.float32)
-        return self._sim.images(working=True)
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
@@ -108,44 +101,30 @@ class LineFollowEnv(gym.Env):
         ep_seed = int(seed) if seed is not None else int(self.np_random.integers(0, 2**63))
         if self._sim is None:
             self._sim = Simulation(self.scenario, seed=ep_seed)
-            first = self._sim.observe()
         else:
-            first = self._sim.reset(seed=ep_seed)
-        self._progress = first["progress"]
-        obs = self._obs(self._sim._env_obs(self._kind))
-        info = {
-            "t": first["t"],
-            "outcome": self._sim.outcome,
-            "progress": first["progress"],
-            "cross_track": first["cross_track"],
-        }
+            self._sim.reset(seed=ep_seed)
+        data, progress, cross_track, t, status = self._sim._env_obs(self._kind)
+        obs = np.ndarray(self._shape, self._dtype, data)
+        self._progress = progress
+        info = {"t": t, "outcome": status, "progress": progress, "cross_track": cross_track}
         return obs, info
 
     def step(self, action):
-        if self._sim is None:
+        sim = self._sim
+        if sim is None:
             raise RuntimeError("step() before reset()")
-        # Two floats by hand: numpy's checks and clip cost more than the step itself here.
-        try:
-            n = len(action)
-            left, right = (float(action[0]), float(action[1])) if n == 2 else (0.0, 0.0)
-        except (TypeError, ValueError, IndexError):
-            n = -1
-        if n != 2 or getattr(action, "ndim", 1) != 1:
-            raise ValueError(f"action: expected shape (2,), got {np.shape(action)}")
-        if not (math.isfinite(left) and math.isfinite(right)):
-            raise ValueError(f"action: must be finite, got {[left, right]}")
-        m = self._max_wheel
-        wheels = (min(max(left, -1.0), 1.0) * m, min(max(right, -1.0), 1.0) * m)
-        arr, progress, cross_track, t, status, running = self._sim._step_env(wheels, self._kind)
-        obs = self._obs(arr)
+        # The action is checked (shape (2,), finite; ValueError), clipped to [-1, 1] and scaled
+        # in Rust: in Python that costs more than the simulation's tick on the kinematic plant.
+        data, progress, cross_track, t, status, running = sim._env_step(action, self._kind)
         reward = (progress - self._progress) - self.cross_track_weight * abs(
             cross_track
         ) * self._dt
         self._progress = progress
         terminated = status in TERMINAL_OUTCOMES
-        truncated = (not running) and not terminated
         info = {"t": t, "outcome": status, "progress": progress, "cross_track": cross_track}
-        return obs, float(reward), bool(terminated), bool(truncated), info
+        # A fresh array each step, on the bytearray the step made (no copy).
+        obs = np.ndarray(self._shape, self._dtype, data)
+        return obs, reward, terminated, not (running or terminated), info
 
     def render(self):
         """``rgb_array``: the video frame of now (``uint8`` RGB, (H, W, 3)), as
