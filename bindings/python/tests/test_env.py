@@ -75,10 +75,54 @@ def test_bad_actions_raise():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="must be finite"):
         env.step(np.array([np.nan, 0.0]))
-    with pytest.raises(ValueError, match="shape"):
-        env.step(np.array([0.1, 0.2, 0.3]))
+    with pytest.raises(ValueError, match=r"must be finite, got \[0.5, inf\]"):
+        env.step([0.5, np.inf])
+    for bad, shape in [(np.array([0.1, 0.2, 0.3]), r"\(3,\)"), (np.zeros((2, 1)), r"\(2, 1\)"),
+                       (np.float32(0.5), r"\(\)"), ([0.1], r"\(1,\)"), ("ab", r"\(\)"),
+                       ([[0.1, 0.2]], r"\(1, 2\)"), (None, r"\(\)")]:
+        with pytest.raises(ValueError, match=r"action: expected shape \(2,\), got " + shape):
+            env.step(bad)
     with pytest.raises(ValueError, match="observation"):
         gym.make(ENV, observation="pixels")
+    # Nothing of the above moved the robot.
+    assert env.unwrapped._sim.t == 0.0
+
+
+def test_actions_of_any_float_type_are_clipped_to_one():
+    def first_steps(action):
+        env = make(observation="state")
+        env.reset(seed=0)
+        return [env.step(action)[0] for _ in range(5)]
+
+    want = first_steps(np.array([1.0, 0.5], dtype=np.float32))
+    for a in [np.array([1.0, 0.5]), [1.0, 0.5], (1.0, 0.5), np.array([1, 0.5], np.float16),
+              np.array([7.0, 0.5]), [1e9, 0.5]]:
+        got = first_steps(a)
+        assert all(np.array_equal(x, y) for x, y in zip(got, want)), a
+    assert not np.array_equal(first_steps([0.9, 0.5])[-1], want[-1])
+
+
+def test_each_step_gives_a_fresh_writable_array():
+    env = make()
+    first, _ = env.reset(seed=0)
+    kept = [first, *(env.step(np.array([0.3, 0.32]))[0] for _ in range(20))]
+    copies = [o.copy() for o in kept]
+    env.step(np.array([0.3, 0.32]))
+    assert all(np.array_equal(o, c) for o, c in zip(kept, copies))
+    assert not all(np.array_equal(kept[0], o) for o in kept[1:])
+    kept[-1][0, 0] = 0.5  # writable, and no other observation shares its memory
+    assert all(np.array_equal(o, c) for o, c in zip(kept[:-1], copies[:-1]))
+
+
+def test_stepping_after_the_end_raises():
+    env = make(set=dict(FAST, duration=0.1))
+    env.reset(seed=0)
+    while not any(env.step(np.array([0.2, 0.2]))[2:4]):
+        pass
+    with pytest.raises(RuntimeError, match="the run has ended"):
+        env.step(np.array([0.2, 0.2]))
+    env.reset(seed=0)
+    env.step(np.array([0.2, 0.2]))
 
 
 def test_seeded_episodes_repeat():

@@ -21,6 +21,23 @@ def test_images_equal_the_cli_render_at_the_start(cli, tmp_path):
         assert np.array_equal(views[i], png[..., :3]), f"camera {i + 1}"
 
 
+def test_images_equal_the_cli_render_later_in_the_run(cli, tmp_path):
+    # `pixytrack render --at T` runs the scenario's controller to T; so does step().
+    gpu_or_skip()
+    sim = pixytrack.Simulation(pixytrack.Scenario.load("paper-fig5", set=IDEAL))
+    while sim.t + 1e-9 < 0.5:
+        sim.step()
+    assert sim.t == 0.5
+    views = sim.images()
+    cli("render", "paper-fig5", "--at", 0.5, *set_args(IDEAL), "--out", tmp_path)
+    for i in range(3):
+        png = read_png(tmp_path / f"pixy{i + 1}.png")
+        assert np.array_equal(views[i], png[..., :3]), f"camera {i + 1}"
+    # The robot has moved: the views are not those of the start.
+    first = pixytrack.Simulation(pixytrack.Scenario.load("paper-fig5", set=IDEAL)).images()
+    assert not np.array_equal(first, views)
+
+
 def test_working_images_are_what_the_line_program_reads():
     gpu_or_skip()
     sim = pixytrack.Simulation(pixytrack.Scenario.load("paper-fig5", set=IDEAL))
