@@ -1,5 +1,5 @@
 //! One run of a scenario into an output folder: `log.csv`, `summary.json`, `plots/`, video,
-//! and `run.mcap` when `output.mcap` is set.
+//! and `run.mcap` when `output.mcap` is set; served live too with [`run_live`].
 //!
 //! A run holds nothing in memory that grows with its duration: rows stream to `log.csv` as
 //! they are made, the summary is computed online ([`MetricsAcc`]) and the plots are drawn
@@ -13,6 +13,7 @@ use crate::config::Scenario;
 use crate::geometry::Circle;
 use crate::output::compose::{compose_frame, InsetOverlay};
 use crate::output::folder::OutputFolder;
+use crate::output::live::LiveServer;
 use crate::output::log::{CsvLog, LogRow};
 use crate::output::mcap::{FrameQueue, FrameTap, McapWriter};
 use crate::output::plots::{self, Trace};
@@ -521,6 +522,19 @@ fn inset_of_segment(s: Option<&crate::estimate::Segment>, footprint: [f64; 2]) -
 pub fn run(
     sc: &Scenario,
     opts: &RunOptions,
+    on_row: impl FnMut(&LogRow),
+) -> Result<RunReport, RunError> {
+    run_live(sc, opts, None, on_row)
+}
+
+/// [`run`], and with `live` the run is also served on that server as it goes: the channels
+/// and messages of `run.mcap` (see [`crate::output::live`]), whether or not the run writes the
+/// file. The channels are withdrawn when the run ends; the server keeps running (its owner
+/// shuts it down).
+pub fn run_live(
+    sc: &Scenario,
+    opts: &RunOptions,
+    live: Option<&LiveServer>,
     mut on_row: impl FnMut(&LogRow),
 ) -> Result<RunReport, RunError> {
     let start = Instant::now();
@@ -541,7 +555,8 @@ pub fn run(
         stop: opts.stop.clone(),
     };
     let mut mcap_frames = None;
-    let made = if folder.is_some() && sc.output.mcap {
+    let file = folder.is_some() && sc.output.mcap;
+    let made = if file || live.is_some() {
         simulation_with_frame_tap(sc, opts.adapter, &env).map(|(sim, frames)| {
             mcap_frames = Some(frames);
             sim
@@ -558,14 +573,25 @@ pub fn run(
         }
         Err(e) => return Err(e.into()),
     };
-    let mut mcap = match (&folder, mcap_frames) {
-        (Some(f), Some(frames)) => Some(McapWriter::create(
-            &f.staged(crate::output::mcap::FILE_NAME),
-            sc,
-            sc.sensors.model == crate::config::SensorModel::Camera,
-            frames,
-        )?),
-        _ => None,
+    let mut mcap = match mcap_frames {
+        Some(frames) => {
+            let path = match &folder {
+                Some(f) if file => Some(f.staged(crate::output::mcap::FILE_NAME)),
+                _ => None,
+            };
+            let others: Vec<Box<dyn crate::output::mcap::Sink>> = match live {
+                Some(l) => vec![Box::new(l.sink())],
+                None => Vec::new(),
+            };
+            Some(McapWriter::with_sinks(
+                path.as_deref(),
+                others,
+                sc,
+                sc.sensors.model == crate::config::SensorModel::Camera,
+                frames,
+            )?)
+        }
+        None => None,
     };
     let mut log = match &folder {
         Some(f) => Some(CsvLog::create(&f.staged("log.csv"))?),
@@ -669,7 +695,10 @@ pub fn run(
             .push(format!("the run was interrupted at t = {t:.3} s"));
     }
     let mcap = match mcap {
-        Some(m) => Some(m.finish(&summary.warnings, &summary.outcome)?),
+        Some(m) => match m.finish(&summary.warnings, &summary.outcome)? {
+            (Some(bytes), time) => Some((bytes, time)),
+            (None, _) => None,
+        },
         None => None,
     };
     if let Some(f) = folder.as_mut() {
@@ -735,7 +764,7 @@ fn interrupted_before_start(
 }
 
 /// A simulation whose sensing is wrapped in a [`FrameTap`], so that every camera frame also
-/// reaches the returned queue (for `run.mcap`).
+/// reaches the returned queue (for `run.mcap` and the live view).
 fn simulation_with_frame_tap(
     sc: &Scenario,
     adapter: AdapterPreference,

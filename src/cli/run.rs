@@ -8,7 +8,8 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use pixytrack::run::{run, RunOptions};
+use pixytrack::output::live::{self, LiveServer};
+use pixytrack::run::{run_live, RunOptions};
 
 /// Arguments of `run`.
 #[derive(Debug, Args)]
@@ -36,6 +37,24 @@ pub struct RunArgs {
     /// Also write run.mcap (for Foxglove and Rerun); the same as `[output] mcap = true`.
     #[arg(long)]
     pub mcap: bool,
+    /// Serve the run live over the Foxglove WebSocket protocol (in the Foxglove app: Open
+    /// connection, Foxglove WebSocket, ws://ADDR) with the topics of run.mcap; ADDR is
+    /// HOST:PORT or a port, default 127.0.0.1:8765 (port 0: a free port, printed). Give ADDR
+    /// with `=` (--live=0.0.0.0:8765). The stream is unauthenticated: an address other than
+    /// loopback prints a warning. Without a client the run goes at full speed.
+    #[arg(
+        long,
+        value_name = "ADDR",
+        num_args = 0..=1,
+        require_equals = true,
+        default_missing_value = live::DEFAULT_ADDR,
+        value_parser = live::parse_addr
+    )]
+    pub live: Option<std::net::SocketAddr>,
+    /// Pace the run to the wall clock (one simulated second per second), e.g. to watch it
+    /// with --live; a run slower than real time is not slowed further.
+    #[arg(long)]
+    pub realtime: bool,
     /// Exit with status 4 unless the robot's outcome is `ok` (for CI jobs that gate on the
     /// robot); a failed controller still exits 3, a signal 130 or 143.
     #[arg(long)]
@@ -64,6 +83,8 @@ impl Default for RunArgs {
             video_format: "mp4".to_string(),
             adapter: None,
             mcap: false,
+            live: None,
+            realtime: false,
             require_ok: false,
             quiet: false,
         }
@@ -117,6 +138,38 @@ impl Progress {
     }
 }
 
+/// Holds a run to the wall clock: simulated time `t` is reached no earlier than `t - t0`
+/// seconds after the first row (at `t0`); waits in steps of at most 50 ms and ends early on a
+/// stop (Ctrl-C).
+pub struct Pacer {
+    start: Option<(Instant, f64)>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl Pacer {
+    /// A pacer that gives up waiting once `stop` is set.
+    pub fn new(stop: std::sync::Arc<std::sync::atomic::AtomicBool>) -> Self {
+        Self { start: None, stop }
+    }
+
+    /// Waits until the wall clock reaches simulated time `t` (s).
+    pub fn wait_until(&mut self, t: f64) {
+        let (wall0, t0) = *self.start.get_or_insert((Instant::now(), t));
+        let ahead = t - t0;
+        if !ahead.is_finite() || ahead <= 0.0 {
+            return;
+        }
+        let due = wall0 + Duration::from_secs_f64(ahead);
+        loop {
+            let now = Instant::now();
+            if now >= due || self.stop.load(std::sync::atomic::Ordering::Relaxed) {
+                return;
+            }
+            std::thread::sleep((due - now).min(Duration::from_millis(50)));
+        }
+    }
+}
+
 /// Runs the scenario and reports where the outputs are.
 pub fn execute(a: &RunArgs) -> anyhow::Result<ExitCode> {
     // Ctrl-C (SIGINT) and SIGTERM end the run cleanly, also while it is set up: summary,
@@ -149,9 +202,36 @@ pub fn execute(a: &RunArgs) -> anyhow::Result<ExitCode> {
         adapter,
         keep_rows: false,
     };
+    // The server starts before the run is set up, so a taken address fails at once and a
+    // viewer can connect while the cameras are made.
+    let server = match a.live {
+        Some(addr) => {
+            let s = LiveServer::start(addr).context("starting the live view (--live)")?;
+            if let Some(w) = live::unauthenticated_warning(s.addr()) {
+                eprintln!("warning: {w}");
+            }
+            if !a.quiet {
+                eprintln!(
+                    "live view: {} (Foxglove: Open connection, Foxglove WebSocket)",
+                    s.url()
+                );
+            }
+            Some(s)
+        }
+        None => None,
+    };
     let mut progress = Progress::new(sc.duration, !a.quiet);
-    let report = run(&sc, &opts, |row| progress.set(row.t))
-        .with_context(|| format!("running {}", sc.display_name()))?;
+    let mut pacer = a.realtime.then(|| Pacer::new(signals.stop.clone()));
+    let result = run_live(&sc, &opts, server.as_ref(), |row| {
+        progress.set(row.t);
+        if let Some(p) = pacer.as_mut() {
+            p.wait_until(row.t);
+        }
+    });
+    if let Some(s) = server {
+        s.shutdown();
+    }
+    let report = result.with_context(|| format!("running {}", sc.display_name()))?;
     progress.finish();
     let s = &report.summary;
     if !a.quiet {

@@ -1,6 +1,6 @@
 //! Run outputs: log rows (CSV), summary (JSON), plots (PNG), video (MP4/GIF), the run as MCAP
-//! (`run.mcap`), and the output folder that holds one run (lock, staging, replacing an earlier
-//! run).
+//! (`run.mcap`) and its live view (`live`), and the output folder that holds one run (lock,
+//! staging, replacing an earlier run).
 
 use std::path::Path;
 
@@ -8,6 +8,7 @@ pub mod compose;
 pub mod draw;
 pub mod folder;
 pub mod heatmap;
+pub mod live;
 pub mod log;
 pub mod mcap;
 pub mod plots;
@@ -33,6 +34,16 @@ pub enum OutputError {
         path: String,
         /// What went wrong.
         msg: String,
+    },
+    /// The live view could not be served (the address is in use, not this machine's, or a
+    /// channel could not be made).
+    #[error("live view on {addr}: {source}")]
+    Live {
+        /// The address (or the topic of the channel that failed).
+        addr: String,
+        /// What went wrong.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
     /// Another run holds the output folder.
     #[error(

@@ -15,6 +15,7 @@ mod controller_safety;
 mod controllers;
 mod faults;
 mod fuzz;
+mod live;
 mod mcap;
 mod paper_reference;
 mod pixy2_link;

@@ -819,3 +819,132 @@ fn cli_flag_writes_the_file_and_a_rerun_without_it_removes_it() {
     assert!(!out.join(FILE_NAME).exists());
     assert!(out.join("log.csv").exists());
 }
+
+/// The `rerun` command line (from PyPI's `rerun-sdk`): on `PATH`, or in the venv `.ci/run`
+/// makes (`target/python-venv`).
+fn rerun_cli() -> Option<PathBuf> {
+    let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/python-venv/bin");
+    std::env::var_os("PATH")
+        .map(|p| std::env::split_paths(&p).collect::<Vec<_>>())
+        .unwrap_or_default()
+        .into_iter()
+        .chain(std::iter::once(venv))
+        .map(|d| d.join("rerun"))
+        .find(|r| {
+            std::process::Command::new(r)
+                .arg("--version")
+                .output()
+                .is_ok_and(|o| o.status.success())
+        })
+}
+
+/// Rerun reads a default `run.mcap` headless: `rerun mcap check` finds no structural or
+/// timeline issue, `rerun mcap convert` makes an `.rrd` without a warning, `rerun rrd verify`
+/// accepts it, and every JPEG camera frame arrives as a Rerun `EncodedImage` of type
+/// `image/jpeg` (with `/tf` as transforms, the calibrations as pinholes, `/log` as text
+/// logs). Rerun is optional (a large package CI does not install): without it the test says
+/// so and passes.
+#[test]
+fn rerun_reads_the_default_file() {
+    use std::process::Command;
+    let Some(rerun) = rerun_cli() else {
+        use std::io::Write as _;
+        let _ = writeln!(
+            std::io::stderr().lock(),
+            "SKIPPED mcap::rerun_reads_the_default_file: no `rerun` on PATH or in \
+             target/python-venv (pip install rerun-sdk)"
+        );
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = scenario("camera", 1.0, &["sensors.camera.model=ideal"]);
+    assert_eq!(sc.output.images, pixytrack::config::ImageFormat::Jpeg);
+    let out = tmp.path().join("run");
+    run_into(&sc, &out);
+    let mcap = out.join(FILE_NAME);
+    let (msgs, _, _) = read(&std::fs::read(&mcap).unwrap());
+    let frames = on(&msgs, "/pixy1/image").count();
+    let ticks = on(&msgs, "/tf").count();
+    assert!(frames > 50 && ticks > 50);
+    let rrd = tmp.path().join("run.rrd");
+    // Rerun keeps its settings (analytics) under the user's folders: a scratch home here.
+    let cmd = |args: &[&std::ffi::OsStr]| {
+        let o = Command::new(&rerun)
+            .args(args)
+            .env("HOME", tmp.path())
+            .env("XDG_CONFIG_HOME", tmp.path().join("config"))
+            .env("XDG_DATA_HOME", tmp.path().join("data"))
+            .env("XDG_CACHE_HOME", tmp.path().join("cache"))
+            .output()
+            .unwrap();
+        let (out, err) = (
+            String::from_utf8_lossy(&o.stdout).to_string(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        );
+        assert!(o.status.success(), "rerun {args:?}: {out}\n{err}");
+        (out, err)
+    };
+    let os = |s: &str| std::ffi::OsString::from(s);
+    let (check, _) = cmd(&[os("mcap").as_ref(), os("check").as_ref(), mcap.as_os_str()]);
+    let topics: Vec<&str> = check
+        .lines()
+        .filter_map(|l| l.strip_prefix("ok"))
+        .filter_map(|l| l.split_whitespace().nth(2))
+        .collect();
+    assert_eq!(topics.len(), 18, "every channel checks ok: {check}");
+    let (_, err) = cmd(&[
+        os("mcap").as_ref(),
+        os("convert").as_ref(),
+        os("--application-id").as_ref(),
+        os("pixytrack").as_ref(),
+        mcap.as_os_str(),
+        os("-o").as_ref(),
+        rrd.as_os_str(),
+    ]);
+    assert!(
+        !err.contains("WARN") && !err.contains("ERROR"),
+        "rerun mcap convert warned: {err}"
+    );
+    let (out, err) = cmd(&[os("rrd").as_ref(), os("verify").as_ref(), rrd.as_os_str()]);
+    assert!(
+        (out.clone() + &err).contains("1 file verified without error"),
+        "{out}\n{err}"
+    );
+    // The archetypes Rerun made of each topic.
+    let (print, _) = cmd(&[os("rrd").as_ref(), os("print").as_ref(), rrd.as_os_str()]);
+    for (topic, columns) in [
+        ("/pixy1/image", "EncodedImage:blob EncodedImage:media_type"),
+        ("/pixy2/image", "EncodedImage:blob EncodedImage:media_type"),
+        ("/pixy3/image", "EncodedImage:blob EncodedImage:media_type"),
+        ("/pixy1/calibration", "Pinhole:"),
+        ("/tf", "Transform3D:"),
+    ] {
+        let rows: usize = print
+            .lines()
+            .filter(|l| l.contains(&format!("- {topic} - ")) && l.contains(columns))
+            .map(|l| {
+                let at = l.find(" with ").unwrap() + 6;
+                l[at..]
+                    .split_whitespace()
+                    .next()
+                    .unwrap()
+                    .parse::<usize>()
+                    .unwrap()
+            })
+            .sum();
+        // /tf: world -> robot and robot -> pixy1..3 in each message.
+        let want = if topic == "/tf" { 4 * ticks } else { frames };
+        assert_eq!(rows, want, "{topic} as {columns}: {print}");
+    }
+    assert!(
+        print.contains("- /log - data columns: [TextLog:"),
+        "{print}"
+    );
+    let (full, _) = cmd(&[
+        os("rrd").as_ref(),
+        os("print").as_ref(),
+        os("-vvv").as_ref(),
+        rrd.as_os_str(),
+    ]);
+    assert_eq!(full.matches("[image/jpeg]").count(), 3 * frames);
+}

@@ -32,9 +32,7 @@
 //! byte-identical file.
 
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::BufWriter;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use foxglove::Encode;
 
@@ -46,20 +44,17 @@ use crate::geometry::SensorRig;
 use crate::sensing::CameraFrame;
 
 pub mod messages;
+pub mod sink;
 mod tap;
 
 pub use messages::{chassis_pose, Level};
+pub use sink::{ChannelSpec, McapFile, Sink, CHUNK_SIZE, LIBRARY};
 pub use tap::{FrameQueue, FrameTap};
+
+use sink::write_err;
 
 /// Name of the file in the run folder.
 pub const FILE_NAME: &str = "run.mcap";
-
-/// The `library` string of the file's header (no wall clock, no host).
-pub const LIBRARY: &str = concat!("pixytrack ", env!("CARGO_PKG_VERSION"));
-
-/// Target size of a chunk before compression, bytes; chunks are also closed every simulated
-/// second.
-pub const CHUNK_SIZE: u64 = 8 << 20;
 
 /// The topics of `run.mcap`.
 pub mod topic {
@@ -146,32 +141,121 @@ fn json_schemas() -> [(&'static str, &'static str, Vec<u8>); 3] {
     ]
 }
 
-/// Channel ids of one camera.
+/// Channels of one camera (indices into the writer's channels).
 #[derive(Debug, Clone, Copy)]
 struct CameraChannels {
-    image: u16,
-    calibration: u16,
-    annotations: u16,
-    features: u16,
+    image: usize,
+    calibration: usize,
+    annotations: usize,
+    features: usize,
 }
 
-/// Writes `run.mcap` as a run goes.
+/// The sinks of a run's messages: `run.mcap` and any others (the live view), each seeing the
+/// same channels, in the same order, and the same bytes.
+struct Sinks {
+    file: Option<McapFile>,
+    others: Vec<Box<dyn Sink>>,
+    /// Next sequence number per channel.
+    seq: Vec<u32>,
+}
+
+impl Sinks {
+    /// The path errors name: the file's, or the live view.
+    fn path(&self) -> &Path {
+        self.file
+            .as_ref()
+            .map_or(Path::new("live view"), McapFile::path)
+    }
+
+    /// Registers a channel with every sink; returns its index.
+    fn add(&mut self, spec: ChannelSpec<'_>) -> Result<usize, OutputError> {
+        if let Some(f) = self.file.as_mut() {
+            f.add_channel(&spec)?;
+        }
+        for s in &mut self.others {
+            s.add_channel(&spec)?;
+        }
+        self.seq.push(0);
+        Ok(self.seq.len() - 1)
+    }
+
+    /// A protobuf channel of Foxglove's schema `schema`.
+    fn proto(
+        &mut self,
+        schema: Option<foxglove::Schema>,
+        topic: &str,
+        latched: bool,
+    ) -> Result<usize, OutputError> {
+        let s = schema.ok_or_else(|| write_err(self.path(), format!("no schema for {topic}")))?;
+        self.add(ChannelSpec {
+            topic,
+            schema_name: &s.name,
+            schema_encoding: &s.encoding,
+            schema: &s.data,
+            message_encoding: "protobuf",
+            latched,
+        })
+    }
+
+    /// A JSON channel with the JSON schema `schema` named `name`.
+    fn json(&mut self, name: &str, schema: &[u8], topic: &str) -> Result<usize, OutputError> {
+        self.add(ChannelSpec {
+            topic,
+            schema_name: name,
+            schema_encoding: "jsonschema",
+            schema,
+            message_encoding: "json",
+            latched: false,
+        })
+    }
+
+    /// Whether a message on `channel` goes anywhere (always with the file).
+    fn wants(&self, channel: usize) -> bool {
+        self.file.is_some() || self.others.iter().any(|s| s.wants(channel))
+    }
+
+    fn write(&mut self, channel: usize, t: f64, data: &[u8]) -> Result<(), OutputError> {
+        let seq = &mut self.seq[channel];
+        let sequence = *seq;
+        *seq = seq.wrapping_add(1);
+        let ns = messages::nanos(t);
+        if let Some(f) = self.file.as_mut() {
+            f.write(channel, sequence, ns, data)?;
+        }
+        for s in &mut self.others {
+            if s.wants(channel) {
+                s.write(channel, sequence, ns, data)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<(), OutputError> {
+        if let Some(f) = self.file.as_mut() {
+            f.flush()?;
+        }
+        for s in &mut self.others {
+            s.flush()?;
+        }
+        Ok(())
+    }
+}
+
+/// Writes `run.mcap` as a run goes, and feeds the same messages to the live view
+/// ([`crate::output::live`]) when the run serves one: every message is built here, once.
 pub struct McapWriter {
-    path: PathBuf,
-    w: ::mcap::Writer<BufWriter<File>>,
+    out: Sinks,
     rig: SensorRig,
     fov_deg: [f64; 2],
     cameras: Option<[CameraChannels; 3]>,
     /// How the camera views are stored (`[output] images`).
     images: crate::config::ImageFormat,
-    tf: u16,
-    scene: u16,
-    errors: u16,
-    wheels: u16,
-    odometry: u16,
-    log: u16,
-    /// Next sequence number per channel id.
-    seq: BTreeMap<u16, u32>,
+    tf: usize,
+    scene: usize,
+    errors: usize,
+    wheels: usize,
+    odometry: usize,
+    log: usize,
     frames: FrameQueue,
     faults: FaultSet,
     /// Whether each fault was active at the last row.
@@ -188,13 +272,6 @@ pub struct McapWriter {
     time: f64,
 }
 
-fn write_err(path: &Path, e: impl std::fmt::Display) -> OutputError {
-    OutputError::Io {
-        path: path.display().to_string(),
-        source: std::io::Error::other(e.to_string()),
-    }
-}
-
 impl McapWriter {
     /// Creates `path` for a run of `sc`, registers every schema and channel, and writes the
     /// scene. Camera channels are registered when `cameras` is set (rendered sensing);
@@ -205,35 +282,35 @@ impl McapWriter {
         cameras: bool,
         frames: FrameQueue,
     ) -> Result<Self, OutputError> {
-        let file = File::create(path).map_err(|e| OutputError::io(path, e))?;
-        let err = |e: ::mcap::McapError| write_err(path, e);
-        let mut w = ::mcap::WriteOptions::new()
-            .compression(Some(::mcap::Compression::Zstd))
-            .compression_threads(1)
-            .chunk_size(Some(CHUNK_SIZE))
-            .library(LIBRARY)
-            .profile("")
-            .create(BufWriter::with_capacity(1 << 20, file))
-            .map_err(err)?;
-        // The metadata first: it is written outside chunks, and written later it would close
-        // a chunk that holds only the schemas and channels.
-        let mut meta = BTreeMap::new();
-        meta.insert("scenario".to_string(), sc.display_name().to_string());
-        meta.insert("seed".to_string(), sc.seed.to_string());
-        meta.insert("duration_s".to_string(), sc.duration.to_string());
-        meta.insert("plant".to_string(), sc.plant.model.as_str().to_string());
-        meta.insert("sensors".to_string(), sc.sensors.model.as_str().to_string());
-        meta.insert("version".to_string(), env!("CARGO_PKG_VERSION").to_string());
-        w.write_metadata(&::mcap::records::Metadata {
-            name: "pixytrack".to_string(),
-            metadata: meta,
-        })
-        .map_err(err)?;
-        let none = BTreeMap::new();
-        let proto = |w: &mut ::mcap::Writer<_>, s: Option<foxglove::Schema>, t: &str| {
-            let s = s.ok_or_else(|| write_err(path, format!("no schema for {t}")))?;
-            let id = w.add_schema(&s.name, &s.encoding, &s.data).map_err(err)?;
-            w.add_channel(id, t, "protobuf", &none).map_err(err)
+        Self::with_sinks(Some(path), Vec::new(), sc, cameras, frames)
+    }
+
+    /// Like [`McapWriter::create`], with `others` (the live view) fed the same messages;
+    /// `path = None` writes no file, only to `others`.
+    pub fn with_sinks(
+        path: Option<&Path>,
+        others: Vec<Box<dyn Sink>>,
+        sc: &Scenario,
+        cameras: bool,
+        frames: FrameQueue,
+    ) -> Result<Self, OutputError> {
+        let file = match path {
+            Some(p) => {
+                let mut meta = BTreeMap::new();
+                meta.insert("scenario".to_string(), sc.display_name().to_string());
+                meta.insert("seed".to_string(), sc.seed.to_string());
+                meta.insert("duration_s".to_string(), sc.duration.to_string());
+                meta.insert("plant".to_string(), sc.plant.model.as_str().to_string());
+                meta.insert("sensors".to_string(), sc.sensors.model.as_str().to_string());
+                meta.insert("version".to_string(), env!("CARGO_PKG_VERSION").to_string());
+                Some(McapFile::create(p, meta)?)
+            }
+            None => None,
+        };
+        let mut out = Sinks {
+            file,
+            others,
+            seq: Vec::new(),
         };
         use foxglove::messages as fx;
         let cameras = if cameras {
@@ -243,27 +320,22 @@ impl McapWriter {
                     crate::config::ImageFormat::Raw => fx::RawImage::get_schema(),
                     _ => fx::CompressedImage::get_schema(),
                 };
-                let image = proto(&mut w, schema, &topic::camera(i, "image"))?;
-                let calibration = proto(
-                    &mut w,
+                let image = out.proto(schema, &topic::camera(i, "image"), false)?;
+                let calibration = out.proto(
                     fx::CameraCalibration::get_schema(),
                     &topic::camera(i, "calibration"),
+                    false,
                 )?;
-                let annotations = proto(
-                    &mut w,
+                let annotations = out.proto(
                     fx::ImageAnnotations::get_schema(),
                     &topic::camera(i, "annotations"),
+                    false,
                 )?;
-                let fs = w
-                    .add_schema(
-                        "pixytrack.Features",
-                        "jsonschema",
-                        &messages::features_schema(),
-                    )
-                    .map_err(err)?;
-                let features = w
-                    .add_channel(fs, &topic::camera(i, "features"), "json", &none)
-                    .map_err(err)?;
+                let features = out.json(
+                    "pixytrack.Features",
+                    &messages::features_schema(),
+                    &topic::camera(i, "features"),
+                )?;
                 ch.push(CameraChannels {
                     image,
                     calibration,
@@ -275,20 +347,18 @@ impl McapWriter {
         } else {
             None
         };
-        let tf = proto(&mut w, fx::FrameTransforms::get_schema(), topic::TF)?;
-        let scene = proto(&mut w, fx::SceneUpdate::get_schema(), topic::SCENE)?;
-        let mut json = [0u16; 3];
+        let tf = out.proto(fx::FrameTransforms::get_schema(), topic::TF, false)?;
+        let scene = out.proto(fx::SceneUpdate::get_schema(), topic::SCENE, true)?;
+        let mut json = [0usize; 3];
         for (k, (t, name, schema)) in json_schemas().into_iter().enumerate() {
-            let id = w.add_schema(name, "jsonschema", &schema).map_err(err)?;
-            json[k] = w.add_channel(id, t, "json", &none).map_err(err)?;
+            json[k] = out.json(name, &schema, t)?;
         }
-        let log = proto(&mut w, fx::Log::get_schema(), topic::LOG)?;
+        let log = out.proto(fx::Log::get_schema(), topic::LOG, false)?;
         let rig = SensorRig::of(sc);
         let faults = FaultSet::new(sc);
         let n_faults = faults.iter().count();
         let mut me = Self {
-            path: path.to_path_buf(),
-            w,
+            out,
             rig,
             fov_deg: sc.sensors.fov_deg,
             cameras,
@@ -299,7 +369,6 @@ impl McapWriter {
             wheels: json[1],
             odometry: json[2],
             log,
-            seq: BTreeMap::new(),
             frames,
             faults,
             fault_active: vec![false; n_faults],
@@ -327,46 +396,31 @@ impl McapWriter {
         Ok(me)
     }
 
-    /// Where the file is being written.
-    pub fn path(&self) -> &Path {
-        &self.path
+    /// Where the file is being written (`None`: no file, only the live view).
+    pub fn path(&self) -> Option<&Path> {
+        self.out.file.as_ref().map(McapFile::path)
     }
 
-    fn write(&mut self, channel: u16, t: f64, data: &[u8]) -> Result<(), OutputError> {
-        let seq = self.seq.entry(channel).or_insert(0);
-        let sequence = *seq;
-        *seq = seq.wrapping_add(1);
-        let ns = messages::nanos(t);
-        let header = ::mcap::records::MessageHeader {
-            channel_id: channel,
-            sequence,
-            log_time: ns,
-            publish_time: ns,
-        };
-        self.w
-            .write_to_known_channel(&header, data)
-            .map_err(|e| write_err(&self.path, e))
-    }
-
-    fn proto<M: Encode>(&mut self, channel: u16, t: f64, m: &M) -> Result<(), OutputError> {
+    fn proto<M: Encode>(&mut self, channel: usize, t: f64, m: &M) -> Result<(), OutputError> {
         let mut buf = std::mem::take(&mut self.buf);
         buf.clear();
-        m.encode(&mut buf).map_err(|e| write_err(&self.path, e))?;
-        let r = self.write(channel, t, &buf);
+        m.encode(&mut buf)
+            .map_err(|e| write_err(self.out.path(), e))?;
+        let r = self.out.write(channel, t, &buf);
         self.buf = buf;
         r
     }
 
     fn json<M: serde::Serialize>(
         &mut self,
-        channel: u16,
+        channel: usize,
         t: f64,
         m: &M,
     ) -> Result<(), OutputError> {
         let mut buf = std::mem::take(&mut self.buf);
         buf.clear();
-        serde_json::to_writer(&mut buf, m).map_err(|e| write_err(&self.path, e))?;
-        let r = self.write(channel, t, &buf);
+        serde_json::to_writer(&mut buf, m).map_err(|e| write_err(self.out.path(), e))?;
+        let r = self.out.write(channel, t, &buf);
         self.buf = buf;
         r
     }
@@ -377,7 +431,8 @@ impl McapWriter {
     }
 
     /// Writes one camera frame: the three images, their calibrations, annotations and
-    /// features. Nothing is written without camera channels.
+    /// features. Nothing is written without camera channels; a message no sink wants (a
+    /// live view alone, with no subscriber) is not built.
     pub fn on_frame(&mut self, f: &CameraFrame) -> Result<(), OutputError> {
         let Some(ch) = self.cameras else {
             return Ok(());
@@ -385,18 +440,26 @@ impl McapWriter {
         for (i, c) in ch.iter().enumerate() {
             let img = &f.images[i];
             let size = [img.width(), img.height()];
-            if self.images == crate::config::ImageFormat::Raw {
-                self.proto(c.image, f.t, &messages::raw_image(f.t, i, img))?;
-            } else {
-                let m = messages::compressed_image(f.t, i, img, self.images)
-                    .map_err(|e| write_err(&self.path, e))?;
-                self.proto(c.image, f.t, &m)?;
+            if self.out.wants(c.image) {
+                if self.images == crate::config::ImageFormat::Raw {
+                    self.proto(c.image, f.t, &messages::raw_image(f.t, i, img))?;
+                } else {
+                    let m = messages::compressed_image(f.t, i, img, self.images)
+                        .map_err(|e| write_err(self.out.path(), e))?;
+                    self.proto(c.image, f.t, &m)?;
+                }
             }
-            let cal = messages::calibration(f.t, i, size[0], size[1], self.fov_deg);
-            self.proto(c.calibration, f.t, &cal)?;
-            let ann = messages::annotations(f.t, &f.features[i], size);
-            self.proto(c.annotations, f.t, &ann)?;
-            self.json(c.features, f.t, &f.features[i])?;
+            if self.out.wants(c.calibration) {
+                let cal = messages::calibration(f.t, i, size[0], size[1], self.fov_deg);
+                self.proto(c.calibration, f.t, &cal)?;
+            }
+            if self.out.wants(c.annotations) {
+                let ann = messages::annotations(f.t, &f.features[i], size);
+                self.proto(c.annotations, f.t, &ann)?;
+            }
+            if self.out.wants(c.features) {
+                self.json(c.features, f.t, &f.features[i])?;
+            }
         }
         Ok(())
     }
@@ -418,14 +481,22 @@ impl McapWriter {
             self.on_frame(&f)?;
         }
         let t = row.t;
-        self.proto(self.tf, t, &messages::transforms(row, &self.rig))?;
-        self.json(self.errors, t, &messages::ErrorsMsg::of(row))?;
-        self.json(self.wheels, t, &messages::WheelsMsg::of(row))?;
-        self.json(self.odometry, t, &messages::OdometryMsg::of(row))?;
+        if self.out.wants(self.tf) {
+            self.proto(self.tf, t, &messages::transforms(row, &self.rig))?;
+        }
+        if self.out.wants(self.errors) {
+            self.json(self.errors, t, &messages::ErrorsMsg::of(row))?;
+        }
+        if self.out.wants(self.wheels) {
+            self.json(self.wheels, t, &messages::WheelsMsg::of(row))?;
+        }
+        if self.out.wants(self.odometry) {
+            self.json(self.odometry, t, &messages::OdometryMsg::of(row))?;
+        }
         self.log_events(row, warnings)?;
         self.last_t = t;
         if t >= self.next_flush || t.is_nan() {
-            self.w.flush().map_err(|e| write_err(&self.path, e))?;
+            self.out.flush()?;
             self.next_flush = if t.is_finite() {
                 t.floor() + 1.0
             } else {
@@ -485,9 +556,14 @@ impl McapWriter {
     }
 
     /// Writes the frames not yet written, the run's last warnings (`warnings`: every warning
-    /// of the summary) and how it ended, then the summary section and index; returns the
-    /// file size (bytes) and the wall time spent in the writer on the caller's thread (s).
-    pub fn finish(mut self, warnings: &[String], outcome: &str) -> Result<(u64, f64), OutputError> {
+    /// of the summary) and how it ended, then the file's summary section and index; returns
+    /// the file's size (bytes; `None` without a file) and the wall time spent in the writer on
+    /// the caller's thread (s). The other sinks (the live view) are dropped here.
+    pub fn finish(
+        mut self,
+        warnings: &[String],
+        outcome: &str,
+    ) -> Result<(Option<u64>, f64), OutputError> {
         let t0 = std::time::Instant::now();
         for f in self.frames.drain() {
             self.on_frame(&f)?;
@@ -495,12 +571,11 @@ impl McapWriter {
         let t = self.last_t;
         self.log_warnings(t, warnings)?;
         self.log_line(t, Level::Info, &format!("run ended: outcome {outcome}"))?;
-        self.w.finish().map_err(|e| write_err(&self.path, e))?;
-        drop(self.w);
+        let bytes = match self.out.file.take() {
+            Some(f) => Some(f.finish()?),
+            None => None,
+        };
         let time = self.time + t0.elapsed().as_secs_f64();
-        let bytes = std::fs::metadata(&self.path)
-            .map(|m| m.len())
-            .map_err(|e| OutputError::io(&self.path, e))?;
         Ok((bytes, time))
     }
 }
