@@ -279,3 +279,58 @@ fn exit_status(outcome: &str, require_ok: bool, signals: &super::StopSignals) ->
         _ => ExitCode::SUCCESS,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    struct Cmd {
+        #[command(flatten)]
+        run: super::RunArgs,
+    }
+
+    fn parse(args: &[&str]) -> Result<super::RunArgs, clap::Error> {
+        Cmd::try_parse_from(std::iter::once("run").chain(args.iter().copied())).map(|c| c.run)
+    }
+
+    /// `--live` alone is the default address and leaves the next word to the scenario; an
+    /// address comes with `=`; a bad one names what is allowed.
+    #[test]
+    fn live_takes_an_address_only_after_equals() {
+        let a = parse(&["--live", "paper-fig5"]).unwrap();
+        assert_eq!(a.live.unwrap().to_string(), "127.0.0.1:8765");
+        assert_eq!(a.scenario.as_deref(), Some("paper-fig5"));
+        assert!(!a.realtime);
+        let a = parse(&["--live=0.0.0.0:9000", "--realtime"]).unwrap();
+        assert_eq!(a.live.unwrap().to_string(), "0.0.0.0:9000");
+        assert!(a.realtime);
+        assert_eq!(parse(&["--live=0"]).unwrap().live.unwrap().port(), 0);
+        assert!(parse(&[]).unwrap().live.is_none());
+        let e = parse(&["--live=example.org"]).unwrap_err().to_string();
+        assert!(e.contains("--live") && e.contains("HOST:PORT"), "{e}");
+    }
+
+    /// The pacer holds simulated time to the wall clock from the first row on, and a stop
+    /// ends its wait at once.
+    #[test]
+    fn pacer_waits_for_the_wall_clock_and_not_past_a_stop() {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        use std::sync::Arc;
+        use std::time::{Duration, Instant};
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut p = super::Pacer::new(stop.clone());
+        let t0 = Instant::now();
+        p.wait_until(5.0);
+        assert!(
+            t0.elapsed() < Duration::from_millis(50),
+            "the first row sets the clock"
+        );
+        p.wait_until(5.2);
+        assert!(t0.elapsed() >= Duration::from_millis(200));
+        stop.store(true, Ordering::Relaxed);
+        let t1 = Instant::now();
+        p.wait_until(100.0);
+        assert!(t1.elapsed() < Duration::from_millis(100));
+    }
+}

@@ -494,6 +494,15 @@ impl McapWriter {
             self.json(self.odometry, t, &messages::OdometryMsg::of(row))?;
         }
         self.log_events(row, warnings)?;
+        // The frames of the next ticks are copied only if a camera channel goes anywhere.
+        let want = self.cameras.is_some_and(|ch| {
+            ch.iter().any(|c| {
+                [c.image, c.calibration, c.annotations, c.features]
+                    .into_iter()
+                    .any(|k| self.out.wants(k))
+            })
+        });
+        self.frames.set_wanted(want);
         self.last_t = t;
         if t >= self.next_flush || t.is_nan() {
             self.out.flush()?;

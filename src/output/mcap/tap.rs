@@ -5,27 +5,54 @@
 //! right after it is sensed, so the MCAP writer gets every frame, in order.
 
 use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 use crate::plant::PlantState;
 use crate::scene::SharedScene;
 use crate::sensing::{CameraFrame, Reading, Sensing, SensingError};
 
-/// Frames sensed and not yet written, oldest first (shared by the tap and the writer).
-#[derive(Debug, Clone, Default)]
-pub struct FrameQueue(Arc<Mutex<VecDeque<CameraFrame>>>);
+/// Frames sensed and not yet written, oldest first (shared by the tap and the writer), and
+/// whether the writer wants them at all (a live view alone, with nobody watching a camera
+/// channel, does not: then the tap copies nothing).
+#[derive(Debug, Clone)]
+pub struct FrameQueue(Arc<Shared>);
+
+#[derive(Debug)]
+struct Shared {
+    frames: Mutex<VecDeque<CameraFrame>>,
+    wanted: AtomicBool,
+}
+
+impl Default for FrameQueue {
+    fn default() -> Self {
+        Self(Arc::new(Shared {
+            frames: Mutex::new(VecDeque::new()),
+            wanted: AtomicBool::new(true),
+        }))
+    }
+}
 
 impl FrameQueue {
     /// Takes every queued frame, oldest first.
     pub fn drain(&self) -> Vec<CameraFrame> {
-        match self.0.lock() {
+        match self.0.frames.lock() {
             Ok(mut q) => q.drain(..).collect(),
             Err(p) => p.into_inner().drain(..).collect(),
         }
     }
 
+    /// Whether the tap queues the frames it sees from now on (at first: yes).
+    pub fn set_wanted(&self, wanted: bool) {
+        self.0.wanted.store(wanted, Ordering::Relaxed);
+    }
+
+    fn wanted(&self) -> bool {
+        self.0.wanted.load(Ordering::Relaxed)
+    }
+
     fn push(&self, f: CameraFrame) {
-        match self.0.lock() {
+        match self.0.frames.lock() {
             Ok(mut q) => q.push_back(f),
             Err(p) => p.into_inner().push_back(f),
         }
@@ -54,8 +81,10 @@ impl Sensing for FrameTap {
         chassis_at: &dyn Fn(f64) -> nalgebra::Isometry3<f64>,
     ) -> Result<Reading, SensingError> {
         let r = self.inner.sense(t, state, chassis_at)?;
-        if let Some(f) = self.inner.camera_frame() {
-            self.queue.push(f.clone());
+        if self.queue.wanted() {
+            if let Some(f) = self.inner.camera_frame() {
+                self.queue.push(f.clone());
+            }
         }
         Ok(r)
     }
