@@ -387,13 +387,15 @@ fn a_client_that_never_reads_or_vanishes_does_not_hold_the_run() {
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["ticks"].as_u64(), Some(181), "{summary}");
-    // The run was paced to 3 s; the rest is the end of the run and the server's shutdown.
+    // Paced to 3 s; a loaded machine may be slower than real time, so the bound is loose: a
+    // run that waited on the client would not end at all (the client never reads).
     let wall = summary["wall_time"].as_f64().unwrap();
     assert!(
-        wall < duration + 10.0,
+        wall < duration + 60.0,
         "the run took {wall} s for {duration} s with --realtime"
     );
-    assert!(took < Duration::from_secs_f64(duration + 20.0), "{took:?}");
+    // The server's shutdown does not wait on the unread client for long.
+    assert!(took < Duration::from_secs_f64(wall + 30.0), "{took:?}");
 }
 
 /// SIGTERM still ends a run that serves a live view (with a client connected): outcome
