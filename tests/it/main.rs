@@ -16,6 +16,7 @@ mod controllers;
 mod docs;
 mod faults;
 mod fuzz;
+mod live;
 mod mcap;
 mod paper_reference;
 mod pixy2_link;
