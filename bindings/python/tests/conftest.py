@@ -14,8 +14,9 @@ import pytest
 
 # With XDG_RUNTIME_DIR unset (or not absolute), Mesa's device-select Vulkan layer makes
 # libwayland print "error: XDG_RUNTIME_DIR is invalid or not set in the environment." for every
-# GPU context. The package never changes its host's environment; this test process sets the
-# variable for itself, before any test starts a GPU thread.
+# GPU context. The package sets it at import when it is unset (see `_quiet_headless_vulkan`);
+# this test process sets it for itself first, before any test starts a GPU thread, so that the
+# tests' folder is removed at exit.
 if not os.environ.get("XDG_RUNTIME_DIR", "").startswith("/"):
     _runtime = tempfile.mkdtemp(prefix="pixytrack-runtime-")
     atexit.register(shutil.rmtree, _runtime, True)

@@ -1,5 +1,11 @@
 """Camera images: the views a simulation holds are the frames `pixytrack render` writes."""
 
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+
 import numpy as np
 
 import pixytrack
@@ -85,3 +91,39 @@ def test_camera_features_with_intersections_and_barcodes_match_their_json():
         if len(seen) == 2:
             break
     assert seen == {"intersections", "barcodes"}
+
+
+def _camera_run_stderr(env):
+    """The stderr of a fresh interpreter that imports pixytrack and renders one camera tick."""
+    code = (
+        "import os, pixytrack\n"
+        "sc = pixytrack.Scenario.load('paper-fig5', set={'plant.model': 'kinematic',"
+        " 'sensors.camera.model': 'ideal', 'duration': 0.1})\n"
+        "sim = pixytrack.Simulation(sc, seed=0)\n"
+        "sim.step()\n"
+        "print(os.environ.get('XDG_RUNTIME_DIR'))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr
+    return out.stdout.strip(), out.stderr
+
+
+def test_a_headless_gpu_context_prints_no_runtime_dir_warning():
+    gpu_or_skip()
+    # Without XDG_RUNTIME_DIR, Mesa's device-select layer made libwayland print
+    # "error: XDG_RUNTIME_DIR is invalid or not set" for every GPU context of the package.
+    env = {k: v for k, v in os.environ.items() if k != "XDG_RUNTIME_DIR"}
+    seen, err = _camera_run_stderr(env)
+    assert "XDG_RUNTIME_DIR" not in err, err
+    assert seen.startswith("/") and os.path.basename(seen) == f"pixytrack-runtime-{os.getuid()}"
+    assert (os.stat(seen).st_mode & 0o777) == 0o700
+    # An absolute value is the user's and is kept.
+    mine = tempfile.mkdtemp(prefix="pixytrack-test-runtime-")
+    try:
+        seen, err = _camera_run_stderr({**env, "XDG_RUNTIME_DIR": mine})
+        assert seen == mine
+        assert "XDG_RUNTIME_DIR" not in err, err
+    finally:
+        shutil.rmtree(mine, True)

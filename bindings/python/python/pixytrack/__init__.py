@@ -20,9 +20,44 @@ from typing import Any, Optional, Tuple, Union
 
 import numpy as np
 
-from ._pixytrack import Observation, Scenario, __version__
-from ._pixytrack import Simulation as _Simulation
-from ._pixytrack import _run
+
+def _quiet_headless_vulkan() -> None:
+    """Point ``XDG_RUNTIME_DIR`` at a private folder when it is unset or not absolute.
+
+    Mesa's device-select Vulkan layer (an implicit layer every Vulkan instance loads) connects
+    to a Wayland display while listing devices, and libwayland prints "error: XDG_RUNTIME_DIR
+    is invalid or not set in the environment." per GPU context on a headless machine; only an
+    environment variable turns that off. As the ``pixytrack`` command does first thing in its
+    ``main``, this sets the variable once, at import, before the simulator has started any
+    thread, to ``TMP/pixytrack-runtime-UID`` (created 0700, used only if it is this user's own
+    0700 folder). An absolute value already set is left alone, and so is everything else; a
+    program that wants the variable otherwise sets it before ``import pixytrack``.
+    """
+    if os.environ.get("XDG_RUNTIME_DIR", "").startswith("/") or not hasattr(os, "getuid"):
+        return
+    import stat
+    import tempfile
+
+    path = os.path.join(tempfile.gettempdir(), f"pixytrack-runtime-{os.getuid()}")
+    try:
+        os.mkdir(path, 0o700)
+    except FileExistsError:
+        pass
+    except OSError:
+        return
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return
+    if stat.S_ISDIR(st.st_mode) and st.st_uid == os.getuid() and st.st_mode & 0o777 == 0o700:
+        os.environ["XDG_RUNTIME_DIR"] = path
+
+
+_quiet_headless_vulkan()
+
+from ._pixytrack import Observation, Scenario, __version__  # noqa: E402
+from ._pixytrack import Simulation as _Simulation  # noqa: E402
+from ._pixytrack import _run  # noqa: E402
 
 __all__ = ["Observation", "Scenario", "Simulation", "run", "LOG_DTYPES", "__version__"]
 
