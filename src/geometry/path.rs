@@ -203,7 +203,7 @@ impl Piece {
         }
     }
 
-    /// Distance from `p` to the piece, m: [`Piece::nearest`]'s, to the bit, without the
+    /// Distance from `p` to the piece, m: `Piece::nearest`'s, to the bit, without the
     /// heading and curvature there (the floor painter asks it for every texel near a piece).
     pub fn distance(&self, p: [f64; 2]) -> f64 {
         match *self {

@@ -152,7 +152,7 @@ pub struct Column {
 }
 
 /// The metric columns of `sweep.csv`, in order, after `run` and the swept keys. Numbers are
-/// written by [`metric`]: empty where there is no finite value.
+/// written by `metric`: empty where there is no finite value.
 pub const COLUMNS: [Column; 13] = [
     Column {
         name: "outcome",
