@@ -762,12 +762,25 @@ fn the_library_never_changes_its_environment() {
         found.is_empty(),
         "the library changes the environment: {found:?}"
     );
-    // The Python package neither (its tests' conftest.py may, being the host there).
+    // The Python package neither (its tests' conftest.py may, being the host there), but for
+    // one assignment: `import pixytrack` points an unset XDG_RUNTIME_DIR at a private folder,
+    // before the simulator starts a thread, as the command's `main` does (issue 28: the
+    // package's callers see no driver warning).
     let package = Path::new(env!("CARGO_MANIFEST_DIR")).join("bindings/python/python/pixytrack");
+    const QUIET: &str = "os.environ[\"XDG_RUNTIME_DIR\"] = path";
     for entry in std::fs::read_dir(&package).expect("read the Python package") {
         let path = entry.expect("dir entry").path();
         if path.extension().is_some_and(|e| e == "py") {
-            let text = std::fs::read_to_string(&path).expect("read the Python source");
+            let mut text = std::fs::read_to_string(&path).expect("read the Python source");
+            if path.file_name().is_some_and(|n| n == "__init__.py") {
+                assert_eq!(
+                    text.matches(QUIET).count(),
+                    1,
+                    "{}: {QUIET}",
+                    path.display()
+                );
+                text = text.replace(QUIET, "");
+            }
             for bad in [
                 "os.environ[",
                 "environ.setdefault",
