@@ -208,14 +208,7 @@ impl Piece {
     pub fn distance(&self, p: [f64; 2]) -> f64 {
         match *self {
             Piece::Line { a, b, .. } => {
-                let d = [b[0] - a[0], b[1] - a[1]];
-                let len2 = d[0] * d[0] + d[1] * d[1];
-                let t = if len2 > 0.0 {
-                    (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                let q = [a[0] + t * d[0], a[1] + t * d[1]];
+                let q = segment_foot(a, b, p).1;
                 (p[0] - q[0]).hypot(p[1] - q[1])
             }
             Piece::Arc {
@@ -251,13 +244,7 @@ impl Piece {
         match *self {
             Piece::Line { a, b, curvature } => {
                 let d = [b[0] - a[0], b[1] - a[1]];
-                let len2 = d[0] * d[0] + d[1] * d[1];
-                let t = if len2 > 0.0 {
-                    (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                let q = [a[0] + t * d[0], a[1] + t * d[1]];
+                let (t, q, len2) = segment_foot(a, b, p);
                 PieceNearest {
                     u: t * len2.sqrt(),
                     point: q,
@@ -1077,6 +1064,20 @@ fn turn(sweep: f64) -> f64 {
     } else {
         -1.0
     }
+}
+
+/// The point of the segment `a` -> `b` nearest `p` (m): its parameter `t` in [0, 1] (0 for a
+/// segment of no length), the point, and the squared length of the segment, m^2.
+#[inline]
+fn segment_foot(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> (f64, [f64; 2], f64) {
+    let d = [b[0] - a[0], b[1] - a[1]];
+    let len2 = d[0] * d[0] + d[1] * d[1];
+    let t = if len2 > 0.0 {
+        (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (t, [a[0] + t * d[0], a[1] + t * d[1]], len2)
 }
 
 #[cfg(test)]

@@ -103,9 +103,11 @@ fn prose(md: &str) -> Vec<(usize, &str)> {
     out
 }
 
-/// The inline code spans of a line (text between single backticks).
-fn spans(line: &str) -> Vec<String> {
-    let mut out = Vec::new();
+/// The inline code spans of a line (text between matching runs of backticks) and the line
+/// with them taken out (backticks included).
+fn scan_spans(line: &str) -> (Vec<String>, String) {
+    let mut spans = Vec::new();
+    let mut rest = String::new();
     let b = line.as_bytes();
     let mut i = 0;
     while i < b.len() {
@@ -113,40 +115,29 @@ fn spans(line: &str) -> Vec<String> {
             let n = b[i..].iter().take_while(|c| **c == b'`').count();
             let fence = &line[i..i + n];
             if let Some(end) = line[i + n..].find(fence) {
-                out.push(line[i + n..i + n + end].trim().to_string());
+                spans.push(line[i + n..i + n + end].trim().to_string());
                 i += n + end + n;
                 continue;
             }
+            rest.push_str(fence);
             i += n;
         } else {
-            i += 1;
+            let c = line[i..].chars().next().unwrap();
+            rest.push(c);
+            i += c.len_utf8();
         }
     }
-    out
+    (spans, rest)
+}
+
+/// The inline code spans of a line.
+fn spans(line: &str) -> Vec<String> {
+    scan_spans(line).0
 }
 
 /// A line with its inline code spans taken out (backticks included).
 fn without_spans(line: &str) -> String {
-    let mut out = String::new();
-    let b = line.as_bytes();
-    let mut i = 0;
-    while i < b.len() {
-        if b[i] == b'`' {
-            let n = b[i..].iter().take_while(|c| **c == b'`').count();
-            let fence = &line[i..i + n];
-            if let Some(end) = line[i + n..].find(fence) {
-                i += n + end + n;
-                continue;
-            }
-            out.push_str(fence);
-            i += n;
-        } else {
-            let c = line[i..].chars().next().unwrap();
-            out.push(c);
-            i += c.len_utf8();
-        }
-    }
-    out
+    scan_spans(line).1
 }
 
 /// The cells of a table row, split at `|` outside code spans.
