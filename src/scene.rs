@@ -173,9 +173,20 @@ impl DeferredFrame {
     /// The full frame: the raw Bayer frames (with the pixel-effect faults) and their video
     /// views.
     pub fn frame(&self) -> SensorFrame {
+        self.frame_with([None; 3])
+    }
+
+    /// [`Self::frame`] given the working images the line programs took of this exposure
+    /// (`working[i]` for camera `i`, as [`WorkingFrame::working`] gave them): a camera
+    /// without pixel-effect faults copies the quarter of its raw samples that its working
+    /// image holds ([`sensor::expose_from_known`]), the same bytes.
+    pub fn frame_with(&self, working: [Option<&[u8]>; 3]) -> SensorFrame {
         self.frame_of(std::array::from_fn(|i| {
-            let mut raw = self.expose(i);
-            apply_pixel_effects_raw(&mut raw, self.geom.size, &self.effects[i]);
+            let fx = &self.effects[i];
+            let known = working[i].filter(|_| fx.is_identity());
+            let mut raw =
+                sensor::expose_from_known(&self.geom, self.source(i), &self.input(i), known);
+            apply_pixel_effects_raw(&mut raw, self.geom.size, fx);
             raw
         }))
     }

@@ -94,6 +94,13 @@ pub struct SensorGeometry {
     /// columns), then those of row 4r + 1 (even columns), `size[0] / 2` each; the samples
     /// the line program's grabber reads, contiguous.
     green_rays: Vec<[f32; 2]>,
+    /// [`splitmix`] of the sensor index of every sample of `green_rays`, in its order: the
+    /// frame-independent half of [`gaussian`]'s hash, made once.
+    green_hash: Vec<u64>,
+    /// Per sensor row and column parity (`2 row + parity`), per block of [`BLOCK`] rays of
+    /// that row's colour (`rays32` of the row's columns of that parity): how far the block's
+    /// rays stray from the chord between its end rays ([`block_stray`]).
+    strays: Vec<f32>,
     vignette: Vec<f32>,
     /// Largest |x_n|, |y_n| over all rays.
     pub extent: [f64; 2],
@@ -133,14 +140,29 @@ impl SensorGeometry {
         }
         let rays32: Vec<[f32; 2]> = rays.iter().map(|r| [r[0] as f32, r[1] as f32]).collect();
         let mut green_rays = Vec::with_capacity(size[0] * size[1] / 4);
+        let mut green_hash = Vec::with_capacity(size[0] * size[1] / 4);
         for r in 0..size[1] / 4 {
             let (top, bottom) = (4 * r, 4 * r + 1);
-            green_rays.extend((1..size[0]).step_by(2).map(|c| rays32[top * size[0] + c]));
-            green_rays.extend(
-                (0..size[0])
+            let cols = (1..size[0])
+                .step_by(2)
+                .map(|c| top * size[0] + c)
+                .chain((0..size[0]).step_by(2).map(|c| bottom * size[0] + c));
+            for i in cols {
+                green_rays.push(rays32[i]);
+                green_hash.push(splitmix(i as u64));
+            }
+        }
+        let mut strays = Vec::new();
+        for row in 0..size[1] {
+            for parity in 0..2 {
+                let line: Vec<[f32; 2]> = rays32[row * size[0]..(row + 1) * size[0]]
+                    .iter()
+                    .skip(parity)
                     .step_by(2)
-                    .map(|c| rays32[bottom * size[0] + c]),
-            );
+                    .copied()
+                    .collect();
+                strays.extend(line.chunks(BLOCK).map(block_stray));
+            }
         }
         Self {
             size,
@@ -148,9 +170,18 @@ impl SensorGeometry {
             rays,
             rays32,
             green_rays,
+            green_hash,
+            strays,
             vignette,
             extent,
         }
+    }
+
+    /// The block strays of the rays of sensor row `row`'s columns of parity `parity`.
+    fn row_strays(&self, row: usize, parity: usize) -> &[f32] {
+        let per = self.size[0].div_ceil(2).div_ceil(BLOCK);
+        let at = (2 * row + parity) * per;
+        &self.strays[at.min(self.strays.len())..(at + per).min(self.strays.len())]
     }
 
     /// The undistorted ray `(x_n, y_n)` of sensor pixel (column, row).
@@ -526,13 +557,21 @@ impl<'a> FloorTaps<'a> {
     /// uniform goes in batches of [`BATCH`], whose box is taken from every sample position;
     /// a batch that is not uniform either takes every sample.
     #[inline(always)]
-    fn accumulate(&self, ch: usize, rays: &[[f32; 2]], hs: &[[f32; 9]], acc: &mut [f32]) {
+    fn accumulate(
+        &self,
+        ch: usize,
+        rays: &[[f32; 2]],
+        strays: &[f32],
+        hs: &[[f32; 9]],
+        acc: &mut [f32],
+    ) {
         let n = rays.len().min(acc.len());
         let (rays, acc) = (&rays[..n], &mut acc[..n]);
         let nsub = hs.len() as f32;
-        for (accs, rs) in acc.chunks_mut(BLOCK).zip(rays.chunks(BLOCK)) {
-            if rs.len() == BLOCK && !hs.is_empty() {
-                if let Some(v) = self.block_uniform(ch, rs, hs) {
+        for (b, (accs, rs)) in acc.chunks_mut(BLOCK).zip(rays.chunks(BLOCK)).enumerate() {
+            if rs.len() > BATCH && !hs.is_empty() {
+                let stray = strays.get(b).copied().unwrap_or_else(|| block_stray(rs));
+                if let Some(v) = self.block_uniform(ch, rs, stray, hs) {
                     accs.iter_mut().for_each(|a| *a = nsub * f32::from(v));
                     continue;
                 }
@@ -544,22 +583,8 @@ impl<'a> FloorTaps<'a> {
     /// The one value every texel that the rays `rs` read over the sub-exposures `hs` holds,
     /// when the pyramid can tell (see [`Self::accumulate`]); `None` otherwise.
     #[inline(always)]
-    fn block_uniform(&self, ch: usize, rs: &[[f32; 2]], hs: &[[f32; 9]]) -> Option<u8> {
+    fn block_uniform(&self, ch: usize, rs: &[[f32; 2]], stray: f32, hs: &[[f32; 9]]) -> Option<u8> {
         let (r0, r1) = (rs[0], rs[rs.len() - 1]);
-        // How far the rays stray from the chord r0 -> r1 (normalised image units).
-        let d = [r1[0] - r0[0], r1[1] - r0[1]];
-        let len2 = d[0] * d[0] + d[1] * d[1];
-        let mut stray = 0f32;
-        for r in &rs[1..rs.len() - 1] {
-            let e = [r[0] - r0[0], r[1] - r0[1]];
-            let t = if len2 > 0.0 {
-                ((e[0] * d[0] + e[1] * d[1]) / len2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let (ox, oy) = (e[0] - t * d[0], e[1] - t * d[1]);
-            stray = stray.max(ox.abs() + oy.abs());
-        }
         let [w, h] = self.size;
         let mut lo = [f32::INFINITY; 2];
         let mut hi = [f32::NEG_INFINITY; 2];
@@ -636,20 +661,21 @@ impl<'a> FloorTaps<'a> {
         let [w, h] = f.size;
         let [xmax, ymax] = f.lim;
         let nsub = hs.len() as f32;
+        // Sample positions of a batch, per sub-exposure (kept for pass 2 when there are at
+        // most MAX_SUBEXPOSURES; pass 2 reads only what pass 1 wrote).
+        let mut pu = [[0f32; BATCH]; MAX_SUBEXPOSURES];
+        let mut pv = [[0f32; BATCH]; MAX_SUBEXPOSURES];
+        let mut pin = [[false; BATCH]; MAX_SUBEXPOSURES];
+        let kept = hs.len() <= MAX_SUBEXPOSURES;
         for (accs, rs) in acc.chunks_mut(BATCH).zip(rays.chunks(BATCH)) {
             let k = rs.len();
             // Lanes past the end repeat the last ray (their sums are not kept).
             let lane: [[f32; 2]; BATCH] = std::array::from_fn(|j| rs[j.min(k - 1)]);
-            // Pass 1: the box of the batch's positions over every sub-exposure (kept for
-            // pass 2 when there are at most MAX_SUBEXPOSURES).
+            // Pass 1: the box of the batch's positions over every sub-exposure.
             let mut lo = [[f32::INFINITY; BATCH]; 2];
             let mut hi = [[f32::NEG_INFINITY; BATCH]; 2];
             let mut all_in = [true; BATCH];
             let mut all_out = [true; BATCH];
-            let mut pu = [[0f32; BATCH]; MAX_SUBEXPOSURES];
-            let mut pv = [[0f32; BATCH]; MAX_SUBEXPOSURES];
-            let mut pin = [[false; BATCH]; MAX_SUBEXPOSURES];
-            let kept = hs.len() <= MAX_SUBEXPOSURES;
             for (s, m) in hs.iter().enumerate() {
                 let (mut us, mut vs, mut ins) = ([0f32; BATCH], [0f32; BATCH], [false; BATCH]);
                 for j in 0..BATCH {
@@ -887,11 +913,19 @@ impl<'a> Exposer<'a> {
         }
     }
 
-    /// [`Self::accumulate`] from the floor ([`FloorTaps::accumulate`]).
+    /// [`Self::accumulate`] from the floor ([`FloorTaps::accumulate`]), for rays of sensor
+    /// row `row`'s columns of parity `parity` (whose block strays the lookup holds).
     #[inline(always)]
-    fn accumulate_floor(&self, ch: usize, rays: &[[f32; 2]], hs: &[[f32; 9]], acc: &mut [f32]) {
+    fn accumulate_floor(
+        &self,
+        ch: usize,
+        (row, parity): (usize, usize),
+        rays: &[[f32; 2]],
+        hs: &[[f32; 9]],
+        acc: &mut [f32],
+    ) {
         match self.floor.as_ref() {
-            Some(f) => f.accumulate(ch, rays, hs, acc),
+            Some(f) => f.accumulate(ch, rays, self.geom.row_strays(row, parity), hs, acc),
             None => acc.fill(0.0),
         }
     }
@@ -930,8 +964,18 @@ impl<'a> Exposer<'a> {
     /// `out[j]`: the same operations in the same order, so the same bytes, done in passes
     /// over short runs of pixels (light, noise, rounding) that the compiler can keep on
     /// vector registers.
+    /// `hashes`, when given, holds `splitmix` of each pixel's sensor index
+    /// ([`SensorGeometry::green_hash`]), the frame-independent half of the noise's hash.
     #[inline(always)]
-    fn finish_run(&self, row: usize, col0: usize, acc: &[f32], n: usize, out: &mut [u8]) {
+    fn finish_run(
+        &self,
+        row: usize,
+        col0: usize,
+        acc: &[f32],
+        n: usize,
+        hashes: Option<&[u64]>,
+        out: &mut [u8],
+    ) {
         let k = acc.len().min(out.len());
         let input = self.input;
         let p = input.params;
@@ -961,8 +1005,18 @@ impl<'a> Exposer<'a> {
             }
             if self.noisy {
                 let mut g = [0f64; RUN];
-                for (j, g) in g.iter_mut().enumerate().take(m) {
-                    *g = gaussian(input.seed, (first + 2 * (at + j)) as u64);
+                match hashes {
+                    Some(hs) => {
+                        let hs = &hs[at..at + m];
+                        for (g, &h) in g.iter_mut().zip(hs) {
+                            *g = gaussian_hashed(input.seed, h);
+                        }
+                    }
+                    None => {
+                        for (j, g) in g.iter_mut().enumerate().take(m) {
+                            *g = gaussian(input.seed, (first + 2 * (at + j)) as u64);
+                        }
+                    }
                 }
                 for j in 0..m {
                     let var = self.shot2 * (v[j] / gain).max(0.0) + self.read2;
@@ -1002,6 +1056,29 @@ fn bilinear(level: &MapLevel, data: &[u8], ch: usize, u: f32, v: f32, xmax: f32,
 /// Rays per block of [`FloorTaps::accumulate`], whose box is bounded from its end rays.
 const BLOCK: usize = 32;
 
+/// How far the rays `rs` stray from the chord between the first and the last (normalised
+/// image units, the larger |dx| + |dy| of a ray from its nearest point on the chord): lens
+/// distortion bends a row of rays. 0 for fewer than three rays.
+fn block_stray(rs: &[[f32; 2]]) -> f32 {
+    let (Some(&r0), Some(&r1)) = (rs.first(), rs.last()) else {
+        return 0.0;
+    };
+    let d = [r1[0] - r0[0], r1[1] - r0[1]];
+    let len2 = d[0] * d[0] + d[1] * d[1];
+    let mut stray = 0f32;
+    for r in rs.iter().skip(1).take(rs.len().saturating_sub(2)) {
+        let e = [r[0] - r0[0], r[1] - r0[1]];
+        let t = if len2 > 0.0 {
+            ((e[0] * d[0] + e[1] * d[1]) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let (ox, oy) = (e[0] - t * d[0], e[1] - t * d[1]);
+        stray = stray.max(ox.abs() + oy.abs());
+    }
+    stray
+}
+
 /// Rays per batch of [`Exposer::accumulate`]: eight f32 lanes.
 const BATCH: usize = 8;
 
@@ -1032,7 +1109,22 @@ pub fn expose(
 
 /// [`expose`] from any [`Source`].
 pub fn expose_from(geom: &SensorGeometry, source: Source<'_>, input: &ExposeInput<'_>) -> Vec<u8> {
+    expose_from_known(geom, source, input, None)
+}
+
+/// [`expose_from`] given `working`, the working image [`expose_working_from`] made of the
+/// same exposure (636 x 104 bytes): the quarter of the raw samples it holds (the greens of
+/// sensor rows 4r and 4r + 1) are copied from it instead of computed, the same bytes. Without
+/// it, or when it or the sensor is not of the stock size, every sample is computed.
+pub fn expose_from_known(
+    geom: &SensorGeometry,
+    source: Source<'_>,
+    input: &ExposeInput<'_>,
+    working: Option<&[u8]>,
+) -> Vec<u8> {
     let [w, h] = geom.size;
+    let stock = w == 632 && h == 4 * WORKING_HEIGHT;
+    let working = working.filter(|k| stock && k.len() == WORKING_WIDTH * WORKING_HEIGHT);
     let ex = Exposer::new(geom, source, input, |_| true);
     let mut out = vec![0u8; w * h];
     out.par_chunks_mut(w).enumerate().for_each_init(
@@ -1044,19 +1136,28 @@ pub fn expose_from(geom: &SensorGeometry, source: Source<'_>, input: &ExposeInpu
             // batches of rays from its own channel (the sums of `Exposer::pixel`, bit for
             // bit), then finished pixel by pixel.
             for parity in 0..2 {
+                // Raw column c of sensor row 4r + parity ^ 1 (greens: odd columns of row 4r,
+                // even ones of row 4r + 1) is working column c of working row r.
+                if let Some(k) = working.filter(|_| row % 4 < 2 && row % 2 != parity) {
+                    let known = &k[(row / 4) * WORKING_WIDTH..][..w];
+                    for c in (parity..w).step_by(2) {
+                        line[c] = known[c];
+                    }
+                    continue;
+                }
                 rays.clear();
                 rays.extend(row_rays.iter().skip(parity).step_by(2));
                 acc.clear();
                 acc.resize(rays.len(), 0.0f32);
                 let ch = bayer_channel(parity, row);
                 if ex.floor.is_some() {
-                    ex.accumulate_floor(ch, rays, hs, acc);
+                    ex.accumulate_floor(ch, (row, parity), rays, hs, acc);
                 } else {
                     ex.accumulate(ex.channel(ch), rays, hs, acc);
                 }
                 px.clear();
                 px.resize(acc.len(), 0);
-                ex.finish_run(row, parity, acc, hs.len(), px);
+                ex.finish_run(row, parity, acc, hs.len(), None, px);
                 for (j, &v) in px.iter().enumerate() {
                     line[2 * j + parity] = v;
                 }
@@ -1316,15 +1417,23 @@ pub fn expose_working_from(
             let (ht, hb) = (ex.row_homs(top), ex.row_homs(bottom));
             let mut acc = [[0f32; HALF]; 2];
             if ex.floor.is_some() {
-                ex.accumulate_floor(1, &rays[..HALF], ht, &mut acc[0]);
-                ex.accumulate_floor(1, &rays[HALF..], hb, &mut acc[1]);
+                ex.accumulate_floor(1, (top, 1), &rays[..HALF], ht, &mut acc[0]);
+                ex.accumulate_floor(1, (bottom, 0), &rays[HALF..], hb, &mut acc[1]);
             } else {
                 ex.accumulate(green, &rays[..HALF], ht, &mut acc[0]);
                 ex.accumulate(green, &rays[HALF..], hb, &mut acc[1]);
             }
             let mut px = [[0u8; HALF]; 2];
-            ex.finish_run(top, 1, &acc[0], ht.len(), &mut px[0]);
-            ex.finish_run(bottom, 0, &acc[1], hb.len(), &mut px[1]);
+            let hash = &geom.green_hash[r * 2 * HALF..(r + 1) * 2 * HALF];
+            ex.finish_run(top, 1, &acc[0], ht.len(), Some(&hash[..HALF]), &mut px[0]);
+            ex.finish_run(
+                bottom,
+                0,
+                &acc[1],
+                hb.len(),
+                Some(&hash[HALF..]),
+                &mut px[1],
+            );
             for j in 0..HALF {
                 line[2 * j] = px[1][j];
                 line[2 * j + 1] = px[0][j];
@@ -1379,11 +1488,23 @@ fn splitmix(mut z: u64) -> u64 {
 /// from one 64-bit hash, scaled to unit variance (exact mean and variance, tails cut at
 /// 3.46 sigma; cheap enough for every sensor pixel of every frame).
 pub fn gaussian(seed: u64, counter: u64) -> f64 {
-    let a = splitmix(seed ^ splitmix(counter));
-    let sum: u64 = (0..4).map(|k| (a >> (16 * k)) & 0xFFFF).sum();
+    gaussian_hashed(seed, splitmix(counter))
+}
+
+/// [`gaussian`] from `splitmix(counter)` (`hashed`), which does not change from frame to
+/// frame.
+#[inline(always)]
+fn gaussian_hashed(seed: u64, hashed: u64) -> f64 {
+    let a = splitmix(seed ^ hashed);
+    // The four 16-bit uniforms, summed in 32 bits (at most 4 x 65535 < 2^31): converted
+    // through i32, which vector units convert directly, the same value as through u64, and
+    // the centring (all integers below 2^53) exact either way.
+    let lo = (a & 0xFFFF_FFFF) as u32;
+    let hi = (a >> 32) as u32;
+    let sum = ((lo & 0xFFFF) + (lo >> 16) + (hi & 0xFFFF) + (hi >> 16)) as i32;
     // Each 16-bit uniform has mean 32767.5 and variance (65536^2 - 1) / 12.
     let var = 4.0 * (65536.0f64 * 65536.0 - 1.0) / 12.0;
-    (sum as f64 - 4.0 * 32767.5) / var.sqrt()
+    f64::from(sum - 4 * 32767 - 2) / var.sqrt()
 }
 
 /// Mixes a frame's noise seed from the scenario seed, the frame index and the camera.
@@ -1527,6 +1648,23 @@ mod tests {
         // A rolling shutter without exposure: each row at its own time.
         let (times, _) = schedule(1.0, 0.0, 0.03, 3, 1);
         assert_eq!(times, vec![0.97, 0.985, 1.0]);
+    }
+
+    #[test]
+    fn noise_is_the_plain_sum_of_four_uniforms() {
+        // The definition: the 16-bit fields of the hash summed in 64 bits, centred in f64.
+        let plain = |seed: u64, counter: u64| {
+            let a = splitmix(seed ^ splitmix(counter));
+            let sum: u64 = (0..4).map(|k| (a >> (16 * k)) & 0xFFFF).sum();
+            let var = 4.0 * (65536.0f64 * 65536.0 - 1.0) / 12.0;
+            (sum as f64 - 4.0 * 32767.5) / var.sqrt()
+        };
+        for seed in [0, 7, u64::MAX, 0x5049_5859] {
+            for counter in (0..100_000u64).chain([u64::MAX, 1 << 63]) {
+                let (a, b) = (gaussian(seed, counter), plain(seed, counter));
+                assert_eq!(a.to_bits(), b.to_bits(), "seed {seed} counter {counter}");
+            }
+        }
     }
 
     #[test]
@@ -1678,6 +1816,59 @@ mod tests {
             let want = crate::vision::WorkingImage::from_bayer(632, 416, &reference).unwrap();
             assert_eq!(&working[..], want.pixels(), "x {x0} z {z}");
         }
+    }
+
+    /// The full frame made with the working image of its exposure copies the quarter of
+    /// its samples that the working image holds, and gives the bytes of computing them all.
+    #[test]
+    fn the_full_frame_reuses_the_working_samples() {
+        use crate::render::floormap::FloorMap;
+        use crate::render::FloorImage;
+        let p = CameraParams::preset(CameraModel::Pixy2);
+        let g = SensorGeometry::new([316, 208], [60.0, 40.0], &p);
+        let rgba = RgbaImage::from_fn(600, 400, |x, y| {
+            let v = if (x as i64 - 300 - (y as i64) / 3).abs() < 9 {
+                30
+            } else {
+                200
+            };
+            image::Rgba([v, v, v, 255])
+        });
+        let floor = FloorImage {
+            rgba,
+            metres_per_texel: 0.002,
+        };
+        let map = FloorMap::new(&floor, [96, 90, 80]);
+        let (times, rows) = schedule(0.0, 0.010, 0.012, 416, 4);
+        let at = |t: f64| CameraPose::straight_down([0.6 + 0.8 * t, 0.4, 0.45], 0.3 + 1.5 * t);
+        let subs: Vec<SubExposure> = times
+            .iter()
+            .map(|&t| SubExposure { t, pose: at(t) })
+            .collect();
+        let input = ExposeInput {
+            params: &p,
+            exposure_ms: 10.0,
+            subs: &subs,
+            rows: &rows,
+            lamp_pose: at(0.0),
+            overlays: &[],
+            seed: 3,
+        };
+        let src = Source::Floor(FloorSource::new(&map, 0.0));
+        let all = expose_from(&g, src, &input);
+        let working = expose_working_from(&g, src, &input).expect("stock sensor");
+        assert_eq!(expose_from_known(&g, src, &input, Some(&working)), all);
+        // A working image of another exposure shows which samples are copied: exactly the
+        // greens of rows 4r and 4r + 1.
+        let zeros = vec![0u8; working.len()];
+        let mixed = expose_from_known(&g, src, &input, Some(&zeros));
+        for (i, (&a, &b)) in all.iter().zip(&mixed).enumerate() {
+            let (row, col) = (i / 632, i % 632);
+            let copied = (row % 4 == 0 && col % 2 == 1) || (row % 4 == 1 && col % 2 == 0);
+            assert_eq!(b, if copied { 0 } else { a }, "row {row} col {col}");
+        }
+        // A working image of the wrong size is not used.
+        assert_eq!(expose_from_known(&g, src, &input, Some(&zeros[1..])), all);
     }
 
     #[test]

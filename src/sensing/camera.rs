@@ -75,7 +75,9 @@ enum LastFrame {
 }
 
 impl LastFrame {
-    fn get(&self) -> &CameraFrame {
+    /// The frame; a deferred one is made now, from `working`, the working images the line
+    /// programs took of it (the samples they hold are copied, not computed again).
+    fn get(&self, working: &[Option<WorkingImage>; 3]) -> &CameraFrame {
         match self {
             Self::Ready(f) => f,
             Self::Deferred {
@@ -83,7 +85,10 @@ impl LastFrame {
                 features,
                 frame,
                 made,
-            } => made.get_or_init(|| camera_frame_of(*t, frame.frame(), features.clone())),
+            } => made.get_or_init(|| {
+                let known = std::array::from_fn(|i| working[i].as_ref().map(|w| w.pixels()));
+                camera_frame_of(*t, frame.frame_with(known), features.clone())
+            }),
         }
     }
 }
@@ -315,7 +320,7 @@ impl Sensing for CameraSensing {
     }
 
     fn camera_frame(&self) -> Option<&CameraFrame> {
-        self.last.as_ref().map(LastFrame::get)
+        self.last.as_ref().map(|l| l.get(&self.working))
     }
 
     fn scene(&self) -> Option<SharedScene> {
