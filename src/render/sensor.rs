@@ -1122,49 +1122,172 @@ pub fn expose_from_known(
     input: &ExposeInput<'_>,
     working: Option<&[u8]>,
 ) -> Vec<u8> {
+    expose_from_in(Kernel::detect(), geom, source, input, working)
+}
+
+/// [`expose_from_known`] with the kernels' form `kernel`.
+fn expose_from_in(
+    kernel: Kernel,
+    geom: &SensorGeometry,
+    source: Source<'_>,
+    input: &ExposeInput<'_>,
+    working: Option<&[u8]>,
+) -> Vec<u8> {
     let [w, h] = geom.size;
     let stock = w == 632 && h == 4 * WORKING_HEIGHT;
     let working = working.filter(|k| stock && k.len() == WORKING_WIDTH * WORKING_HEIGHT);
     let ex = Exposer::new(geom, source, input, |_| true);
     let mut out = vec![0u8; w * h];
-    out.par_chunks_mut(w).enumerate().for_each_init(
-        || (Vec::new(), Vec::new(), Vec::new()),
-        |(rays, acc, px), (row, line)| {
-            let hs = ex.row_homs(row);
-            let row_rays = &geom.rays32[row * w..(row + 1) * w];
-            // A row holds two colours, one on the even and one on the odd columns: each in
-            // batches of rays from its own channel (the sums of `Exposer::pixel`, bit for
-            // bit), then finished pixel by pixel.
-            for parity in 0..2 {
-                // Raw column c of sensor row 4r + parity ^ 1 (greens: odd columns of row 4r,
-                // even ones of row 4r + 1) is working column c of working row r.
-                if let Some(k) = working.filter(|_| row % 4 < 2 && row % 2 != parity) {
-                    let known = &k[(row / 4) * WORKING_WIDTH..][..w];
-                    for c in (parity..w).step_by(2) {
-                        line[c] = known[c];
-                    }
-                    continue;
-                }
-                rays.clear();
-                rays.extend(row_rays.iter().skip(parity).step_by(2));
-                acc.clear();
-                acc.resize(rays.len(), 0.0f32);
-                let ch = bayer_channel(parity, row);
-                if ex.floor.is_some() {
-                    ex.accumulate_floor(ch, (row, parity), rays, hs, acc);
-                } else {
-                    ex.accumulate(ex.channel(ch), rays, hs, acc);
-                }
-                px.clear();
-                px.resize(acc.len(), 0);
-                ex.finish_run(row, parity, acc, hs.len(), None, px);
-                for (j, &v) in px.iter().enumerate() {
-                    line[2 * j + parity] = v;
-                }
-            }
-        },
-    );
+    out.par_chunks_mut(w)
+        .enumerate()
+        .for_each_init(RowScratch::default, |scratch, (row, line)| {
+            kernel.raw_row(&ex, working, row, line, scratch)
+        });
     out
+}
+
+/// Reusable buffers of [`raw_row`].
+#[derive(Default)]
+struct RowScratch {
+    rays: Vec<[f32; 2]>,
+    acc: Vec<f32>,
+    px: Vec<u8>,
+}
+
+/// Sensor row `row` of the raw frame into `line` (see [`expose_from_known`]).
+#[inline(always)]
+fn raw_row(
+    ex: &Exposer<'_>,
+    working: Option<&[u8]>,
+    row: usize,
+    line: &mut [u8],
+    scratch: &mut RowScratch,
+) {
+    let geom = ex.geom;
+    let w = geom.size[0];
+    let RowScratch { rays, acc, px } = scratch;
+    let hs = ex.row_homs(row);
+    let row_rays = &geom.rays32[row * w..(row + 1) * w];
+    // A row holds two colours, one on the even and one on the odd columns: each in
+    // batches of rays from its own channel (the sums of `Exposer::pixel`, bit for
+    // bit), then finished pixel by pixel.
+    for parity in 0..2 {
+        // Raw column c of sensor row 4r + parity ^ 1 (greens: odd columns of row 4r,
+        // even ones of row 4r + 1) is working column c of working row r.
+        if let Some(k) = working.filter(|_| row % 4 < 2 && row % 2 != parity) {
+            let known = &k[(row / 4) * WORKING_WIDTH..][..w];
+            for c in (parity..w).step_by(2) {
+                line[c] = known[c];
+            }
+            continue;
+        }
+        rays.clear();
+        rays.extend(row_rays.iter().skip(parity).step_by(2));
+        acc.clear();
+        acc.resize(rays.len(), 0.0f32);
+        let ch = bayer_channel(parity, row);
+        if ex.floor.is_some() {
+            ex.accumulate_floor(ch, (row, parity), rays, hs, acc);
+        } else {
+            ex.accumulate(ex.channel(ch), rays, hs, acc);
+        }
+        px.clear();
+        px.resize(acc.len(), 0);
+        ex.finish_run(row, parity, acc, hs.len(), None, px);
+        for (j, &v) in px.iter().enumerate() {
+            line[2 * j + parity] = v;
+        }
+    }
+}
+
+/// The compiled form of the per-row kernels ([`raw_row`], [`working_row`]) that runs: the
+/// portable one, or the same code compiled for AVX2 where the CPU has it. Both make the same
+/// operations in the same order (Rust never fuses a multiply and an add on its own, and the
+/// wider registers change no rounding), so they give the same bytes; tests run every form
+/// the machine has against the references.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kernel {
+    /// Baseline instructions of the target.
+    Portable,
+    /// x86-64 with AVX2, FMA and BMI1/2 (checked at run time).
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+}
+
+impl Kernel {
+    /// The fastest form this CPU runs.
+    fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            if has!("avx2") && has!("fma") && has!("bmi1") && has!("bmi2") {
+                return Self::Avx2;
+            }
+        }
+        Self::Portable
+    }
+
+    /// Every form this CPU runs (for the tests).
+    #[cfg(test)]
+    fn available() -> Vec<Self> {
+        let mut k = vec![Self::Portable];
+        if Self::detect() != Self::Portable {
+            k.push(Self::detect());
+        }
+        k
+    }
+
+    /// [`raw_row`] in this form.
+    #[inline(always)]
+    fn raw_row(
+        self,
+        ex: &Exposer<'_>,
+        working: Option<&[u8]>,
+        row: usize,
+        line: &mut [u8],
+        scratch: &mut RowScratch,
+    ) {
+        match self {
+            Self::Portable => raw_row(ex, working, row, line, scratch),
+            #[cfg(target_arch = "x86_64")]
+            #[allow(unsafe_code)]
+            // SAFETY: `Avx2` is made only by `detect`, on a CPU that reports AVX2, FMA,
+            // BMI1 and BMI2, the features `raw_row_avx2` is compiled for.
+            Self::Avx2 => unsafe { raw_row_avx2(ex, working, row, line, scratch) },
+        }
+    }
+
+    /// [`working_row`] in this form.
+    #[inline(always)]
+    fn working_row(self, ex: &Exposer<'_>, green: Plane<'_>, r: usize, line: &mut [u8]) {
+        match self {
+            Self::Portable => working_row(ex, green, r, line),
+            #[cfg(target_arch = "x86_64")]
+            #[allow(unsafe_code)]
+            // SAFETY: as in `raw_row`: made only on a CPU with the features compiled for.
+            Self::Avx2 => unsafe { working_row_avx2(ex, green, r, line) },
+        }
+    }
+}
+
+/// [`raw_row`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2")]
+fn raw_row_avx2(
+    ex: &Exposer<'_>,
+    working: Option<&[u8]>,
+    row: usize,
+    line: &mut [u8],
+    scratch: &mut RowScratch,
+) {
+    raw_row(ex, working, row, line, scratch);
+}
+
+/// [`working_row`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2")]
+fn working_row_avx2(ex: &Exposer<'_>, green: Plane<'_>, r: usize, line: &mut [u8]) {
+    working_row(ex, green, r, line);
 }
 
 /// The raw Bayer frame of one camera as the plain reference implementation computes it: one
@@ -1384,6 +1507,16 @@ pub fn expose_working_from(
     source: Source<'_>,
     input: &ExposeInput<'_>,
 ) -> Option<Vec<u8>> {
+    expose_working_in(Kernel::detect(), geom, source, input)
+}
+
+/// [`expose_working_from`] with the kernels' form `kernel`.
+fn expose_working_in(
+    kernel: Kernel,
+    geom: &SensorGeometry,
+    source: Source<'_>,
+    input: &ExposeInput<'_>,
+) -> Option<Vec<u8>> {
     let [w, h] = geom.size;
     if w != 632 || h != 4 * WORKING_HEIGHT {
         return None;
@@ -1409,41 +1542,48 @@ pub fn expose_working_from(
     let mut out = vec![0u8; WORKING_WIDTH * WORKING_HEIGHT];
     out.par_chunks_mut(WORKING_WIDTH)
         .enumerate()
-        .for_each(|(r, line)| {
-            // Sensor row 4r: greens at odd columns; row 4r + 1: greens at even columns.
-            const HALF: usize = 316;
-            let (top, bottom) = (4 * r, 4 * r + 1);
-            let rays = &geom.green_rays[r * 2 * HALF..(r + 1) * 2 * HALF];
-            let (ht, hb) = (ex.row_homs(top), ex.row_homs(bottom));
-            let mut acc = [[0f32; HALF]; 2];
-            if ex.floor.is_some() {
-                ex.accumulate_floor(1, (top, 1), &rays[..HALF], ht, &mut acc[0]);
-                ex.accumulate_floor(1, (bottom, 0), &rays[HALF..], hb, &mut acc[1]);
-            } else {
-                ex.accumulate(green, &rays[..HALF], ht, &mut acc[0]);
-                ex.accumulate(green, &rays[HALF..], hb, &mut acc[1]);
-            }
-            let mut px = [[0u8; HALF]; 2];
-            let hash = &geom.green_hash[r * 2 * HALF..(r + 1) * 2 * HALF];
-            ex.finish_run(top, 1, &acc[0], ht.len(), Some(&hash[..HALF]), &mut px[0]);
-            ex.finish_run(
-                bottom,
-                0,
-                &acc[1],
-                hb.len(),
-                Some(&hash[HALF..]),
-                &mut px[1],
-            );
-            for j in 0..HALF {
-                line[2 * j] = px[1][j];
-                line[2 * j + 1] = px[0][j];
-            }
-            let (even, odd) = (line[w - 2], line[w - 1]);
-            for (c, o) in line.iter_mut().enumerate().skip(w) {
-                *o = if c % 2 == 1 { odd } else { even };
-            }
-        });
+        .for_each(|(r, line)| kernel.working_row(&ex, green, r, line));
     Some(out)
+}
+
+/// Working row `r` into `line` (see [`expose_working_from`]); `green` is the pass-1
+/// picture's green plane when sampling a picture.
+#[inline(always)]
+fn working_row(ex: &Exposer<'_>, green: Plane<'_>, r: usize, line: &mut [u8]) {
+    let geom = ex.geom;
+    let w = geom.size[0];
+    // Sensor row 4r: greens at odd columns; row 4r + 1: greens at even columns.
+    const HALF: usize = 316;
+    let (top, bottom) = (4 * r, 4 * r + 1);
+    let rays = &geom.green_rays[r * 2 * HALF..(r + 1) * 2 * HALF];
+    let (ht, hb) = (ex.row_homs(top), ex.row_homs(bottom));
+    let mut acc = [[0f32; HALF]; 2];
+    if ex.floor.is_some() {
+        ex.accumulate_floor(1, (top, 1), &rays[..HALF], ht, &mut acc[0]);
+        ex.accumulate_floor(1, (bottom, 0), &rays[HALF..], hb, &mut acc[1]);
+    } else {
+        ex.accumulate(green, &rays[..HALF], ht, &mut acc[0]);
+        ex.accumulate(green, &rays[HALF..], hb, &mut acc[1]);
+    }
+    let mut px = [[0u8; HALF]; 2];
+    let hash = &geom.green_hash[r * 2 * HALF..(r + 1) * 2 * HALF];
+    ex.finish_run(top, 1, &acc[0], ht.len(), Some(&hash[..HALF]), &mut px[0]);
+    ex.finish_run(
+        bottom,
+        0,
+        &acc[1],
+        hb.len(),
+        Some(&hash[HALF..]),
+        &mut px[1],
+    );
+    for j in 0..HALF {
+        line[2 * j] = px[1][j];
+        line[2 * j + 1] = px[0][j];
+    }
+    let (even, odd) = (line[w - 2], line[w - 1]);
+    for (c, o) in line.iter_mut().enumerate().skip(w) {
+        *o = if c % 2 == 1 { odd } else { even };
+    }
 }
 
 /// The overlay shader's blend at video pixel `px` for colour channel `ch`.
@@ -1737,12 +1877,19 @@ mod tests {
                 seed: 99,
             };
             let reference = expose_reference(&g, &view, &picture, &input);
-            let full = expose(&g, &view, &picture, &input);
-            let differ = reference.iter().zip(&full).filter(|(a, b)| a != b).count();
-            assert_eq!(differ, 0, "lamp {lamp}: {differ} samples differ");
-            let working = expose_working(&g, &view, &picture, &input).expect("stock sensor");
             let want = crate::vision::WorkingImage::from_bayer(632, 416, &reference).unwrap();
-            assert_eq!(&working[..], want.pixels(), "lamp {lamp}");
+            let src = Source::Pinhole {
+                view: &view,
+                picture: &picture,
+            };
+            for k in Kernel::available() {
+                let full = expose_from_in(k, &g, src, &input, None);
+                let differ = reference.iter().zip(&full).filter(|(a, b)| a != b).count();
+                assert_eq!(differ, 0, "{k:?} lamp {lamp}: {differ} samples differ");
+                let working = expose_working_in(k, &g, src, &input).expect("stock sensor");
+                assert_eq!(&working[..], want.pixels(), "{k:?} lamp {lamp}");
+            }
+            assert_eq!(expose(&g, &view, &picture, &input), reference);
         }
     }
 
@@ -1806,15 +1953,17 @@ mod tests {
             assert_eq!(lod > 0.0, z > 1.0, "lod {lod} at height {z}");
             let reference = expose_floor_reference(&g, &levels, floor.extent(), bg, lod, &input);
             let src = Source::Floor(FloorSource::new(&map, lod));
-            let full = expose_from(&g, src, &input);
-            let differ = reference.iter().zip(&full).filter(|(a, b)| a != b).count();
-            assert_eq!(differ, 0, "x {x0} z {z}: {differ} samples differ");
-            // The frame shows the band, the floor and (at the edge) the background.
-            let values: std::collections::BTreeSet<u8> = full.iter().copied().collect();
-            assert!(values.len() > 50, "x {x0} z {z}: {} values", values.len());
-            let working = expose_working_from(&g, src, &input).expect("stock sensor");
             let want = crate::vision::WorkingImage::from_bayer(632, 416, &reference).unwrap();
-            assert_eq!(&working[..], want.pixels(), "x {x0} z {z}");
+            for k in Kernel::available() {
+                let full = expose_from_in(k, &g, src, &input, None);
+                let differ = reference.iter().zip(&full).filter(|(a, b)| a != b).count();
+                assert_eq!(differ, 0, "{k:?} x {x0} z {z}: {differ} samples differ");
+                // The frame shows the band, the floor and (at the edge) the background.
+                let values: std::collections::BTreeSet<u8> = full.iter().copied().collect();
+                assert!(values.len() > 50, "x {x0} z {z}: {} values", values.len());
+                let working = expose_working_in(k, &g, src, &input).expect("stock sensor");
+                assert_eq!(&working[..], want.pixels(), "{k:?} x {x0} z {z}");
+            }
         }
     }
 

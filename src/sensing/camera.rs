@@ -221,27 +221,33 @@ impl Sensing for CameraSensing {
         });
         let crate::scene::WorkingFrame { working, full } = frame;
         let mut working = working.map(|w| w.map(Some));
-        for (i, ((f, ex), kept)) in features
-            .iter_mut()
-            .zip(&mut self.extractors)
-            .zip(&mut self.working)
-            .enumerate()
-        {
+        for (i, kept) in self.working.iter_mut().enumerate() {
             *kept = None;
             if self.faults.dead(i, t) {
                 continue;
             }
-            let wi = match (&mut working, &full) {
+            *kept = match (&mut working, &full) {
                 (Some(w), _) => match w[i].take() {
-                    Some(px) => WorkingImage::from_working_pixels(px)?,
-                    None => continue,
+                    Some(px) => Some(WorkingImage::from_working_pixels(px)?),
+                    None => None,
                 },
-                (None, FullFrame::Ready(frame)) => capture(frame, i)?,
+                (None, FullFrame::Ready(frame)) => Some(capture(frame, i)?),
                 // A deferred frame always comes with its working images.
-                (None, FullFrame::Deferred(_)) => continue,
+                (None, FullFrame::Deferred(_)) => None,
             };
-            *f = ex.frame(&wi, ms).clone();
-            *kept = Some(wi);
+        }
+        // The three line programs are independent: they run side by side.
+        {
+            use rayon::prelude::*;
+            features
+                .par_iter_mut()
+                .zip(self.extractors.par_iter_mut())
+                .zip(self.working.par_iter())
+                .for_each(|((f, ex), wi)| {
+                    if let Some(wi) = wi {
+                        *f = ex.frame(wi, ms).clone();
+                    }
+                });
         }
         let t2 = Instant::now();
         let (rig, cam, cal) = (&self.rig, &self.camera, self.calibration);
