@@ -68,7 +68,8 @@ pub(super) fn new_encoder(width: u32, height: u32, fps: u32) -> Result<Encoder, 
     // frame skipping, which we keep off on purpose. Silence it up front.
     // WELS_LOG_QUIET
     let mut level: u32 = 0;
-    // The one unsafe block of the crate (the lint is `deny`, allowed here only).
+    // One of the crate's two unsafe sites (the lint is `deny`; the other is the sensor pass's
+    // AVX2 dispatch in `render::sensor`).
     // SAFETY: the raw encoder exists (created above) and the trace level is the one option
     // OpenH264 accepts before initialisation; `level` outlives the call, which only reads it.
     // No parameter the wrapper relies on is touched.
