@@ -102,6 +102,10 @@ pub struct SensorGeometry {
     /// rays stray from the chord between its end rays ([`block_stray`]).
     strays: Vec<f32>,
     vignette: Vec<f32>,
+    /// `vignette` per sensor row and column parity (`2 row + parity`), the row's columns of
+    /// that parity one after the other, `size[0].div_ceil(2)` a run (the loops over one
+    /// colour of a row then read it contiguously).
+    vignette_runs: Vec<f32>,
     /// Largest |x_n|, |y_n| over all rays.
     pub extent: [f64; 2],
 }
@@ -164,6 +168,12 @@ impl SensorGeometry {
                 strays.extend(line.chunks(BLOCK).map(block_stray));
             }
         }
+        let half = size[0].div_ceil(2);
+        let mut vignette_runs = vec![0f32; 2 * half * size[1]];
+        for (i, &v) in vignette.iter().enumerate() {
+            let (row, col) = (i / size[0], i % size[0]);
+            vignette_runs[(2 * row + col % 2) * half + col / 2] = v;
+        }
         Self {
             size,
             focal,
@@ -173,6 +183,7 @@ impl SensorGeometry {
             green_hash,
             strays,
             vignette,
+            vignette_runs,
             extent,
         }
     }
@@ -987,7 +998,8 @@ impl<'a> Exposer<'a> {
         }
         const RUN: usize = 64;
         let first = row * self.geom.size[0] + col0;
-        let vig = &self.geom.vignette[first..];
+        let half = self.geom.size[0].div_ceil(2);
+        let vig = &self.geom.vignette_runs[(2 * row + col0 % 2) * half..][..half];
         let inv = 1.0 / n.max(1) as f32;
         let light = self.ambient;
         let gain = p.gain;
@@ -1001,7 +1013,7 @@ impl<'a> Exposer<'a> {
             let mut v = [0f64; RUN];
             for j in 0..m {
                 let albedo = accs[j] * inv;
-                v[j] = f64::from(albedo * light * vig[2 * (at + j)]);
+                v[j] = f64::from(albedo * light * vig[at + j]);
             }
             if self.noisy {
                 let mut g = [0f64; RUN];
@@ -1018,9 +1030,17 @@ impl<'a> Exposer<'a> {
                         }
                     }
                 }
-                for j in 0..m {
-                    let var = self.shot2 * (v[j] / gain).max(0.0) + self.read2;
-                    v[j] += gain * var.sqrt() * g[j];
+                if gain == 1.0 {
+                    // x / 1 and 1 x are x exactly: the same values without the division.
+                    for j in 0..m {
+                        let var = self.shot2 * v[j].max(0.0) + self.read2;
+                        v[j] += var.sqrt() * g[j];
+                    }
+                } else {
+                    for j in 0..m {
+                        let var = self.shot2 * (v[j] / gain).max(0.0) + self.read2;
+                        v[j] += gain * var.sqrt() * g[j];
+                    }
                 }
             }
             for j in 0..m {
