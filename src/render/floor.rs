@@ -14,6 +14,7 @@ use std::fmt;
 use std::path::Path;
 
 use image::{Rgba, RgbaImage};
+use rayon::prelude::*;
 
 use super::RenderError;
 
@@ -145,11 +146,20 @@ impl FloorImage {
                 size[0], size[1]
             )));
         }
-        let rgba = RgbaImage::from_pixel(
-            cols as u32,
-            rows as u32,
-            Rgba([rgb[0], rgb[1], rgb[2], 255]),
-        );
+        let (w, h) = (cols as u32, rows as u32);
+        // Zeroed memory comes untouched from the system; the rows are then filled in
+        // parallel (the stock 4 m floor is 64 MB: a single-threaded fill was a third of the
+        // painting's time, most of it page faults).
+        let mut raw = vec![0u8; w as usize * h as usize * 4];
+        let texel = [rgb[0], rgb[1], rgb[2], 255];
+        raw.par_chunks_mut(w as usize * 4)
+            .with_min_len(16)
+            .for_each(|row| {
+                for px in row.chunks_exact_mut(4) {
+                    px.copy_from_slice(&texel);
+                }
+            });
+        let rgba = RgbaImage::from_raw(w, h, raw).expect("the buffer holds w x h texels");
         Ok(Self {
             rgba,
             metres_per_texel,
@@ -273,7 +283,7 @@ impl FloorImage {
         rect: TexelRect,
         rgb: [u8; 3],
         alpha: f64,
-        signed_distance: impl Fn([f64; 2]) -> f64,
+        signed_distance: impl Fn([f64; 2]) -> f64 + Sync,
     ) -> TexelRect {
         let s = self.metres_per_texel;
         let alpha = if alpha.is_finite() {
@@ -281,16 +291,49 @@ impl FloorImage {
         } else {
             0.0
         };
-        self.map_region(rect, |p, px| {
+        let paint = |p: [f64; 2], px: &mut [u8]| {
             let d = signed_distance(p);
             let cover = (0.5 - d / s).clamp(0.0, 1.0) * alpha;
             if cover > 0.0 {
-                for (c, &target) in px.0.iter_mut().zip(rgb.iter()) {
+                for (c, &target) in px.iter_mut().zip(rgb.iter()) {
                     let v = f64::from(*c) + (f64::from(target) - f64::from(*c)) * cover;
                     *c = v.round().clamp(0.0, 255.0) as u8;
                 }
             }
-        })
+        };
+        let [w, h] = self.dimensions();
+        let r = TexelRect {
+            x0: rect.x0.min(w),
+            y0: rect.y0.min(h),
+            x1: rect.x1.min(w),
+            y1: rect.y1.min(h),
+        };
+        // Each texel on its own (the bytes of `map_region`): a large shape's rows in
+        // parallel, a small one's (a path's 8-texel rows) on this thread.
+        const PARALLEL_TEXELS: u64 = 1 << 16;
+        if u64::from(r.width()) * u64::from(r.height()) < PARALLEL_TEXELS {
+            return self.map_region(r, |p, px| paint(p, &mut px.0));
+        }
+        let pitch = w as usize * 4;
+        let (a, b) = (r.x0 as usize * 4, r.x1 as usize * 4);
+        let this = &*self;
+        let centre = |i: u32, j: u32| this.texel_center(i, j);
+        let centres: Vec<[f64; 2]> = (r.x0..r.x1).map(|i| centre(i, 0)).collect();
+        let hm = f64::from(h);
+        let raw: &mut [u8] = &mut self.rgba;
+        raw[r.y0 as usize * pitch..r.y1 as usize * pitch]
+            .par_chunks_mut(pitch)
+            .with_min_len(8)
+            .enumerate()
+            .for_each(|(k, row)| {
+                let j = r.y0 + k as u32;
+                // The centre's y of `texel_center` for row j (x from the first row's).
+                let y = (hm - f64::from(j) - 0.5) * s;
+                for (px, c) in row[a..b].chunks_exact_mut(4).zip(&centres) {
+                    paint([c[0], y], px);
+                }
+            });
+        r
     }
 
     /// Paints a full ring (a circular line) of centre `center` (m), mid radius `radius` (m)
@@ -592,31 +635,42 @@ impl FloorSpec {
 /// Ends early, the rest of `rect` not written, once the run's stop token is set (a large
 /// floor's first level takes a second; the caller then ends the run).
 fn downsample_into(src: &RgbaImage, dst: &mut RgbaImage, rect: TexelRect) {
+    if rect.is_empty() {
+        return;
+    }
     let (sw, sh) = (src.width() as usize, src.height() as usize);
     let dw = dst.width() as usize;
     let pitch = sw * 4;
     let s = src.as_raw();
     let d: &mut [u8] = dst;
-    for j in rect.y0 as usize..rect.y1 as usize {
-        if j % 64 == 0 && crate::stop::requested() {
-            return;
-        }
-        let y0 = (2 * j).min(sh - 1);
-        let y1 = (2 * j + 1).min(sh - 1);
-        let (r0, r1) = (&s[y0 * pitch..][..pitch], &s[y1 * pitch..][..pitch]);
-        let row = &mut d[(j * dw + rect.x0 as usize) * 4..(j * dw + rect.x1 as usize) * 4];
-        for (i, out) in (rect.x0 as usize..).zip(row.chunks_exact_mut(4)) {
-            let x0 = (2 * i).min(sw - 1) * 4;
-            let x1 = (2 * i + 1).min(sw - 1) * 4;
-            for (k, o) in out.iter_mut().enumerate() {
-                let sum = u16::from(r0[x0 + k])
-                    + u16::from(r0[x1 + k])
-                    + u16::from(r1[x0 + k])
-                    + u16::from(r1[x1 + k]);
-                *o = ((sum + 2) / 4) as u8;
+    // Rows in parallel (each texel on its own: the same bytes); the workers look at the
+    // caller's stop token, which is the caller thread's.
+    let stop = crate::stop::current();
+    let rows = &mut d[rect.y0 as usize * dw * 4..rect.y1 as usize * dw * 4];
+    rows.par_chunks_mut(dw * 4)
+        .with_min_len(16)
+        .enumerate()
+        .for_each(|(k, drow)| {
+            let j = rect.y0 as usize + k;
+            if stop.is_requested() {
+                return;
             }
-        }
-    }
+            let y0 = (2 * j).min(sh - 1);
+            let y1 = (2 * j + 1).min(sh - 1);
+            let (r0, r1) = (&s[y0 * pitch..][..pitch], &s[y1 * pitch..][..pitch]);
+            let row = &mut drow[rect.x0 as usize * 4..rect.x1 as usize * 4];
+            for (i, out) in (rect.x0 as usize..).zip(row.chunks_exact_mut(4)) {
+                let x0 = (2 * i).min(sw - 1) * 4;
+                let x1 = (2 * i + 1).min(sw - 1) * 4;
+                for (k, o) in out.iter_mut().enumerate() {
+                    let sum = u16::from(r0[x0 + k])
+                        + u16::from(r0[x1 + k])
+                        + u16::from(r1[x0 + k])
+                        + u16::from(r1[x1 + k]);
+                    *o = ((sum + 2) / 4) as u8;
+                }
+            }
+        });
 }
 
 /// Number of levels of a full mip chain for a `w` x `h` image.

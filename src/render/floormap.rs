@@ -126,28 +126,37 @@ impl MapLevel {
             tiles,
             channels: Default::default(),
         };
-        for (c, ch) in level.channels.iter_mut().enumerate() {
-            ch.entries = vec![0; tiles[0] * tiles[1]];
-            // Tile rows in parallel, each into its own data, joined in order.
-            let rows: Vec<(Vec<u32>, Vec<u8>)> = (0..tiles[1])
-                .into_par_iter()
-                .map(|ty| {
-                    let mut entries = Vec::with_capacity(tiles[0]);
-                    let mut data = Vec::new();
-                    let mut buf = [0u8; TILE_BYTES];
-                    for tx in 0..tiles[0] {
-                        entries.push(tile_entry(picture, c, tx, ty, &mut buf, &mut data));
+        // Tile rows in parallel, the three channels of a tile in one pass over its texels,
+        // each channel's row into its own data; joined in order (the bytes of tiling one
+        // channel after the other).
+        let rows: Vec<[(Vec<u32>, Vec<u8>); 3]> = (0..tiles[1])
+            .into_par_iter()
+            .map(|ty| {
+                let mut out: [(Vec<u32>, Vec<u8>); 3] =
+                    std::array::from_fn(|_| (Vec::with_capacity(tiles[0]), Vec::new()));
+                let mut bufs = [[0u8; TILE_BYTES]; 3];
+                for tx in 0..tiles[0] {
+                    fill_tiles(picture, tx, ty, &mut bufs);
+                    for ((entries, data), buf) in out.iter_mut().zip(&bufs) {
+                        entries.push(tile_entry_of(buf, data));
                     }
-                    (entries, data)
-                })
-                .collect();
-            let mut base = 0u32;
-            for (ty, (entries, data)) in rows.into_iter().enumerate() {
-                for (tx, e) in entries.into_iter().enumerate() {
-                    ch.entries[ty * tiles[0] + tx] = if e & UNIFORM != 0 { e } else { e + base };
                 }
-                base += data.len() as u32;
-                ch.data.extend_from_slice(&data);
+                out
+            })
+            .collect();
+        for (c, ch) in level.channels.iter_mut().enumerate() {
+            ch.entries = Vec::with_capacity(tiles[0] * tiles[1]);
+            let total: usize = rows.iter().map(|r| r[c].1.len()).sum();
+            ch.data = Vec::with_capacity(total);
+            for row in &rows {
+                let (entries, data) = &row[c];
+                let base = ch.data.len() as u32;
+                ch.entries.extend(
+                    entries
+                        .iter()
+                        .map(|&e| if e & UNIFORM != 0 { e } else { e + base }),
+                );
+                ch.data.extend_from_slice(data);
             }
             ch.build_pyramid(tiles);
         }
@@ -299,17 +308,28 @@ fn fill_tile(picture: &RgbaImage, c: usize, tx: usize, ty: usize, buf: &mut [u8;
     }
 }
 
-/// The entry of tile (`tx`, `ty`) of channel `c`; a mixed tile's texels are appended to
-/// `data` (its entry is their offset there).
-fn tile_entry(
-    picture: &RgbaImage,
-    c: usize,
-    tx: usize,
-    ty: usize,
-    buf: &mut [u8; TILE_BYTES],
-    data: &mut Vec<u8>,
-) -> u32 {
-    fill_tile(picture, c, tx, ty, buf);
+/// [`fill_tile`] of the three colour channels at once (one read of each texel).
+fn fill_tiles(picture: &RgbaImage, tx: usize, ty: usize, bufs: &mut [[u8; TILE_BYTES]; 3]) {
+    let (w, h) = (picture.width() as usize, picture.height() as usize);
+    let px = picture.as_raw();
+    let [r, g, b] = bufs;
+    for j in 0..SIDE {
+        let y = (ty * TILE + j).min(h - 1);
+        let row = &px[y * w * 4..(y + 1) * w * 4];
+        for i in 0..SIDE {
+            let x = (tx * TILE + i).min(w - 1);
+            let t = &row[x * 4..x * 4 + 3];
+            let k = j * SIDE + i;
+            r[k] = t[0];
+            g[k] = t[1];
+            b[k] = t[2];
+        }
+    }
+}
+
+/// The entry of a tile whose texels (with their apron) are `buf`; a mixed tile's texels are
+/// appended to `data` (its entry is their offset there).
+fn tile_entry_of(buf: &[u8; TILE_BYTES], data: &mut Vec<u8>) -> u32 {
     if buf.iter().all(|&v| v == buf[0]) {
         UNIFORM | u32::from(buf[0])
     } else {
