@@ -21,7 +21,7 @@ use crate::render::sensor::{
 };
 use crate::render::{
     paint_floor_barcodes, paint_smudge, AdapterInfo, AdapterPreference, FloorImage, FloorSpec,
-    Overlay, OverviewCamera, PixyCamera, RenderError, Renderer, RobotDraw, TexelRect,
+    GpuContext, Overlay, OverviewCamera, PixyCamera, RenderError, Renderer, RobotDraw, TexelRect,
 };
 
 /// The three cameras' frames of one exposure.
@@ -281,35 +281,40 @@ impl std::fmt::Debug for Scene {
 impl Scene {
     /// Builds the floor of a scenario and opens the GPU on the adapter `adapter` picks.
     pub fn new(sc: &Scenario, adapter: AdapterPreference) -> Result<Self, RenderError> {
-        let base_floor = base_floor(sc)?;
-        let floor_size = base_floor.extent();
-        let faults = FaultSet::new(sc);
-        let spec = FloorSpec {
-            size: floor_size,
-            image: base_floor,
-        };
-        // The picture is kept (moving through the floor spec and back, no second copy) only
-        // when a fault will repaint the floor; otherwise the renderer takes it and drops it
-        // part way through the upload.
-        let repaints = faults.iter().any(|(_, f)| paints_floor(&f.kind));
         let camera = sc.sensors.camera.effective();
-        let obstacles = crate::render::ObstacleDraw::of_scenario(sc);
-        // The ideal pinhole stays a GPU raster: on the software adapter too, the sampler
-        // below costs more than llvmpipe's raster of three 316 x 208 views.
-        let floor_map = (!camera.is_pinhole()
-            && obstacles.is_empty()
-            && sc.render.camera_sampling == crate::config::CameraSampling::Auto)
-            .then(|| {
-                Arc::new(FloorMap::new(
-                    &spec.image,
-                    crate::render::DEFAULT_BACKGROUND_RGB,
-                ))
+        let rig = SensorRig::of(sc);
+        // The GPU context (a tenth of a second on a software adapter, mostly on one core)
+        // and the sensor geometry open on their own thread while the floor is painted and
+        // tiled.
+        let (floor, (ctx, geometry)) = std::thread::scope(|scope| {
+            let other = scope.spawn(|| {
+                let ctx = GpuContext::new(adapter);
+                let geometry = (!camera.is_pinhole() && ctx.is_ok())
+                    .then(|| Arc::new(SensorGeometry::new(rig.resolution, rig.fov_deg, &camera)));
+                (ctx, geometry)
             });
+            let floor = Self::floor_of(sc);
+            let other = other
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            (floor, other)
+        });
+        // A bad floor is reported before a GPU that failed to open, as before.
+        let (spec, floor_map, faults, repaints, obstacles) = floor?;
+        let ctx = ctx?;
+        // The picture is kept only when a fault will repaint the floor (the renderer takes a
+        // copy to upload); otherwise the renderer takes it. Either way it is uploaded at the
+        // first render that samples it: never, when the sensor models sample the floor
+        // directly and no video is drawn.
         let (mut renderer, base_floor) = if repaints {
-            let renderer = Renderer::new(adapter, &spec)?;
+            let copy = FloorSpec {
+                size: spec.size,
+                image: spec.image.clone(),
+            };
+            let renderer = Renderer::with_context_taking_floor(ctx, copy)?;
             (renderer, Some(spec.image))
         } else {
-            (Renderer::new_taking_floor(adapter, spec)?, None)
+            (Renderer::with_context_taking_floor(ctx, spec)?, None)
         };
         renderer.set_obstacles(&obstacles);
         let ch = &sc.chassis;
@@ -329,9 +334,6 @@ impl Scene {
             },
             OverviewMode::Follow => OverviewCamera::follow(res),
         };
-        let rig = SensorRig::of(sc);
-        let geometry = (!camera.is_pinhole())
-            .then(|| Arc::new(SensorGeometry::new(rig.resolution, rig.fov_deg, &camera)));
         let mut s = Self {
             camera,
             geometry,
@@ -359,6 +361,45 @@ impl Scene {
         s.update_floor(0.0)?;
         crate::stop::check()?;
         Ok(s)
+    }
+
+    /// The floor of a scenario, its tiled map when the sensor models sample the floor
+    /// directly, its faults, whether one repaints the floor, and its obstacles.
+    #[allow(clippy::type_complexity)]
+    fn floor_of(
+        sc: &Scenario,
+    ) -> Result<
+        (
+            FloorSpec,
+            Option<Arc<FloorMap>>,
+            FaultSet,
+            bool,
+            Vec<crate::render::ObstacleDraw>,
+        ),
+        RenderError,
+    > {
+        let base_floor = base_floor(sc)?;
+        let floor_size = base_floor.extent();
+        let faults = FaultSet::new(sc);
+        let spec = FloorSpec {
+            size: floor_size,
+            image: base_floor,
+        };
+        let repaints = faults.iter().any(|(_, f)| paints_floor(&f.kind));
+        let camera = sc.sensors.camera.effective();
+        let obstacles = crate::render::ObstacleDraw::of_scenario(sc);
+        // The ideal pinhole stays a GPU raster: on the software adapter too, the sampler
+        // below costs more than llvmpipe's raster of three 316 x 208 views.
+        let floor_map = (!camera.is_pinhole()
+            && obstacles.is_empty()
+            && sc.render.camera_sampling == crate::config::CameraSampling::Auto)
+            .then(|| {
+                Arc::new(FloorMap::new(
+                    &spec.image,
+                    crate::render::DEFAULT_BACKGROUND_RGB,
+                ))
+            });
+        Ok((spec, floor_map, faults, repaints, obstacles))
     }
 
     /// Wraps the scene for sharing.

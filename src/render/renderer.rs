@@ -110,6 +110,26 @@ struct FloorGpu {
     dims: Vec<(u32, u32)>,
     /// First level uploaded (levels above the device's texture size limit are skipped).
     first_level: usize,
+    /// The texture, once uploaded; `None` while [`FloorGpu::pending`] holds the picture.
+    texture: Option<FloorTexture>,
+    /// The picture a renderer that took its floor uploads at the first render that samples
+    /// the floor (see [`Renderer::new_taking_floor`]); `None` once uploaded. A run whose
+    /// sensor models sample the floor on the CPU and that draws no video never uploads it
+    /// (the mip chain and the texture writes took 0.2 s of set-up on a software adapter).
+    pending: Option<RgbaImage>,
+}
+
+impl FloorGpu {
+    /// The texture, once [`Renderer::ensure_floor_texture`] uploaded it.
+    fn uploaded(&self) -> Result<&FloorTexture, RenderError> {
+        self.texture.as_ref().ok_or_else(|| {
+            RenderError::InvalidFloor("the floor texture was not uploaded".to_string())
+        })
+    }
+}
+
+/// The floor texture on the GPU and its bindings.
+struct FloorTexture {
     texture: wgpu::Texture,
     /// Texture with the trilinear sampler (views looking straight down).
     bind_group: wgpu::BindGroup,
@@ -315,16 +335,31 @@ impl Renderer {
         Self::on_context(GpuContext::new(preference)?, Cow::Borrowed(floor))
     }
 
-    /// As [`Self::new`], taking the floor: its picture is dropped as soon as the first mip
-    /// level is made from it, before the rest of the chain is uploaded, so the set-up's peak
-    /// memory does not hold the picture and the whole texture at once (for a caller that
-    /// keeps no copy of the picture; the stock 4 m floor's is 64 MB).
+    /// As [`Self::new`], taking the floor, whose upload waits for the first render that
+    /// samples it ([`Self::render_pixy`], [`Self::render_pixy_into`],
+    /// [`Self::render_overview`]): until then the renderer holds the picture and no texture
+    /// (a run whose sensor models sample the floor on the CPU and that draws no video never
+    /// pays for the mip chain and the upload). At the upload the picture is dropped as soon
+    /// as the first mip level is made from it, before the rest of the chain is uploaded, so
+    /// memory does not hold the picture and the whole texture at once (the stock 4 m floor's
+    /// picture is 64 MB).
     pub fn new_taking_floor(
         preference: AdapterPreference,
         floor: FloorSpec,
     ) -> Result<Self, RenderError> {
+        Self::with_context_taking_floor(GpuContext::new(preference)?, floor)
+    }
+
+    /// [`Self::new_taking_floor`] on an existing context.
+    pub fn with_context_taking_floor(
+        ctx: GpuContext,
+        floor: FloorSpec,
+    ) -> Result<Self, RenderError> {
         floor.validate()?;
-        Self::on_context(GpuContext::new(preference)?, Cow::Owned(floor))
+        let device = ctx.device.clone();
+        scoped(&device, "creating pipelines", move || {
+            Self::build(ctx, Cow::Owned(floor), true)
+        })
     }
 
     /// Builds the renderer on an existing context.
@@ -337,11 +372,13 @@ impl Renderer {
     fn on_context(ctx: GpuContext, floor: Cow<'_, FloorSpec>) -> Result<Self, RenderError> {
         let device = ctx.device.clone();
         scoped(&device, "creating pipelines", move || {
-            Self::build(ctx, floor)
+            Self::build(ctx, floor, false)
         })
     }
 
-    fn build(ctx: GpuContext, floor: Cow<'_, FloorSpec>) -> Result<Self, RenderError> {
+    /// The renderer on `ctx`; the floor is uploaded now, or, when `lazy` and the floor is
+    /// owned, at the first render that samples it.
+    fn build(ctx: GpuContext, floor: Cow<'_, FloorSpec>, lazy: bool) -> Result<Self, RenderError> {
         let device = &ctx.device;
         let uniform_size = std::mem::size_of::<CameraUniform>() as u64;
         let align = u64::from(device.limits().min_uniform_buffer_offset_alignment).max(1);
@@ -437,7 +474,10 @@ impl Renderer {
             }
         };
         let pipes = Self::pipelines(device, &camera_layout, &floor_layout, overview_samples);
-        let floor = Self::upload_floor(&ctx, &floor_layout, &samplers, floor, u32::MAX)?;
+        let floor = match floor {
+            Cow::Owned(spec) if lazy => Self::pending_floor(&ctx, spec, u32::MAX),
+            floor => Self::upload_floor(&ctx, &floor_layout, &samplers, floor, u32::MAX)?,
+        };
         Ok(Self {
             ctx,
             floor_layout,
@@ -662,6 +702,37 @@ impl Renderer {
         }
     }
 
+    /// The levels of a `w` x `h` floor picture and the first one the device (and `limit`)
+    /// takes.
+    fn floor_levels(ctx: &GpuContext, w: u32, h: u32, limit: u32) -> (Vec<(u32, u32)>, usize) {
+        let dims = mip_sizes(w, h);
+        let max = ctx
+            .device
+            .limits()
+            .max_texture_dimension_2d
+            .min(limit)
+            .max(1);
+        let first_level = dims
+            .iter()
+            .position(|&(w, h)| w <= max && h <= max)
+            .unwrap_or(dims.len() - 1);
+        (dims, first_level)
+    }
+
+    /// The floor `spec`, to be uploaded at the first render that samples it.
+    fn pending_floor(ctx: &GpuContext, spec: FloorSpec, limit: u32) -> FloorGpu {
+        let (w, h) = spec.image.rgba.dimensions();
+        let (dims, first_level) = Self::floor_levels(ctx, w, h, limit);
+        FloorGpu {
+            size: spec.size,
+            above: None,
+            dims,
+            first_level,
+            texture: None,
+            pending: Some(spec.image.rgba),
+        }
+    }
+
     fn upload_floor(
         ctx: &GpuContext,
         layout: &wgpu::BindGroupLayout,
@@ -675,18 +746,29 @@ impl Renderer {
             Cow::Owned(s) => Cow::Owned(s.image.rgba),
         };
         let (w, h) = picture.dimensions();
-        let dims = mip_sizes(w, h);
+        let (dims, first_level) = Self::floor_levels(ctx, w, h, limit);
+        let texture = Self::upload_texture(ctx, layout, samplers, picture, &dims, first_level)?;
+        Ok(FloorGpu {
+            size,
+            above: None,
+            dims,
+            first_level,
+            texture: Some(texture),
+            pending: None,
+        })
+    }
+
+    /// Makes the floor texture of `picture` (levels `dims`, from `first_level` on) and
+    /// uploads its mip chain.
+    fn upload_texture(
+        ctx: &GpuContext,
+        layout: &wgpu::BindGroupLayout,
+        samplers: &Samplers,
+        picture: Cow<'_, RgbaImage>,
+        dims: &[(u32, u32)],
+        first_level: usize,
+    ) -> Result<FloorTexture, RenderError> {
         let n = dims.len();
-        let max = ctx
-            .device
-            .limits()
-            .max_texture_dimension_2d
-            .min(limit)
-            .max(1);
-        let first_level = dims
-            .iter()
-            .position(|&(w, h)| w <= max && h <= max)
-            .unwrap_or(dims.len() - 1);
         let (base_w, base_h) = dims[first_level];
         let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
             label: Some("floor"),
@@ -747,15 +829,35 @@ impl Renderer {
         };
         let bind_group = group(&samplers.trilinear);
         let bind_group_aniso = group(&samplers.anisotropic);
-        Ok(FloorGpu {
-            size,
-            above: None,
-            dims,
-            first_level,
+        Ok(FloorTexture {
             texture,
             bind_group,
             bind_group_aniso,
         })
+    }
+
+    /// Uploads a floor picture that waits for its first use (see
+    /// [`Self::new_taking_floor`]); nothing when the texture is there.
+    fn ensure_floor_texture(&mut self) -> Result<(), RenderError> {
+        let Some(picture) = self.floor.pending.take() else {
+            return Ok(());
+        };
+        let texture = Self::upload_texture(
+            &self.ctx,
+            &self.floor_layout,
+            &self.samplers,
+            Cow::Owned(picture),
+            &self.floor.dims,
+            self.floor.first_level,
+        )?;
+        self.floor.texture = Some(texture);
+        Ok(())
+    }
+
+    /// Whether the floor texture is on the GPU (a floor the renderer took waits for the
+    /// first render that samples it).
+    pub fn floor_uploaded(&self) -> bool {
+        self.floor.texture.is_some()
     }
 
     /// Uploads texels `r` of `level` into mip level `mip_level`, in bands of at most 16 MiB
@@ -896,6 +998,20 @@ impl Renderer {
                 cur
             )));
         }
+        if let Some(pending) = self.floor.pending.as_mut() {
+            // Not uploaded yet: the waiting picture takes the new texels (outside `rect` it
+            // holds those of `image` already), and its chain is made at the upload.
+            let r = rect.clamped(cur.0, cur.1);
+            let pitch = cur.0 as usize * 4;
+            let (a, b) = (r.x0 as usize * 4, r.x1 as usize * 4);
+            let src = image.rgba.as_raw();
+            let dst: &mut [u8] = pending;
+            for y in r.y0 as usize..r.y1 as usize {
+                let row = y * pitch;
+                dst[row + a..row + b].copy_from_slice(&src[row + a..row + b]);
+            }
+            return Ok(());
+        }
         // Made from `image` on the first update: outside `rect` it is the floor on the GPU,
         // and inside it the update below recomputes the same texels.
         let above = self
@@ -905,12 +1021,21 @@ impl Renderer {
         let rects = update_mips_above(above, &image.rgba, rect);
         let above = &*above;
         let device = self.ctx.device.clone();
+        // (The field itself, not `uploaded`: `above` holds the mips borrowed.)
+        let texture = match self.floor.texture.as_ref() {
+            Some(t) => &t.texture,
+            None => {
+                return Err(RenderError::InvalidFloor(
+                    "the floor texture was not uploaded".to_string(),
+                ))
+            }
+        };
         scoped(&device, "updating the floor", || {
             for (k, r) in rects.iter().enumerate().skip(self.floor.first_level) {
                 let level = if k == 0 { &image.rgba } else { &above[k - 1] };
                 Self::write_floor_rect(
                     &self.ctx,
-                    &self.floor.texture,
+                    texture,
                     (k - self.floor.first_level) as u32,
                     level,
                     *r,
@@ -1043,6 +1168,7 @@ impl Renderer {
         let sizes = sizes_of(cams);
         let device = self.ctx.device.clone();
         let result = scoped(&device, "rendering the Pixy2 views", || {
+            self.ensure_floor_texture()?;
             self.ensure_pixy_target(sizes)?;
             self.draw_pixy(cams, out)
         });
@@ -1112,6 +1238,7 @@ impl Renderer {
             .upload(&self.ctx, bytemuck::cast_slice(&instances))
             .cloned();
         let target = self.pixy.as_ref().ok_or(ReadbackError::NoTarget("Pixy2"))?;
+        let floor = self.floor.uploaded()?;
         let mut encoder = self
             .ctx
             .device
@@ -1162,7 +1289,7 @@ impl Renderer {
                 let offset = (i as u64 * self.uniform_stride) as u32;
                 pass.set_pipeline(&self.pipes.pixy_floor);
                 pass.set_bind_group(0, &self.uniform_group, &[offset]);
-                pass.set_bind_group(1, &self.floor.bind_group, &[]);
+                pass.set_bind_group(1, &floor.bind_group, &[]);
                 pass.draw(0..4, 0..1);
                 if !split {
                     self.draw_overlays(&mut pass, c, &ranges[i], offset, overlay_buffer.as_ref());
@@ -1300,6 +1427,7 @@ impl Renderer {
         robot.validate()?;
         let device = self.ctx.device.clone();
         let result = scoped(&device, "rendering the overview", || {
+            self.ensure_floor_texture()?;
             self.ensure_overview_target(cam.resolution)?;
             self.draw_overview(cam, robot)
         });
@@ -1336,6 +1464,7 @@ impl Renderer {
             .overview
             .as_ref()
             .ok_or(ReadbackError::NoTarget("overview"))?;
+        let floor = self.floor.uploaded()?;
         let mut encoder = self
             .ctx
             .device
@@ -1365,8 +1494,8 @@ impl Renderer {
             });
             let offset = (OVERVIEW_SLOT * self.uniform_stride) as u32;
             let floor_group = match cam.placement {
-                OverviewPlacement::TopDown { .. } => &self.floor.bind_group,
-                _ => &self.floor.bind_group_aniso,
+                OverviewPlacement::TopDown { .. } => &floor.bind_group,
+                _ => &floor.bind_group_aniso,
             };
             pass.set_pipeline(&self.pipes.overview_floor);
             pass.set_bind_group(0, &self.uniform_group, &[offset]);

@@ -136,6 +136,68 @@ fn floor_faults_starting_and_ending_in_one_scene_match_fresh_scenes() {
     }
 }
 
+/// With the sensor models sampling the floor on the CPU (the default camera), the floor
+/// texture waits for the first render that samples it: the camera frames never upload it,
+/// floor faults painted before the upload (started and ended) are in the texture when it
+/// comes, and the overviews equal those of a scene whose texture was there from the start
+/// and took the faults as region updates.
+#[test]
+fn floor_faults_painted_before_the_lazy_upload_are_in_the_texture() {
+    let text = format!(
+        "{}\n[[faults]]\nkind = \"line_gap\"\nat_deg = 90.0\nlength = 1.0\nfrom = 1.0\nto = 2.0\n",
+        include_str!("../../assets/scenarios/paper-fig5.toml")
+    );
+    let sc = Scenario::parse(&text, "test.toml", &[]).unwrap();
+    let pref = AdapterPreference::from_env().unwrap();
+    // The robot across the circle from the gap (its body would hide the gap in the
+    // overview, 8.75 mm per pixel).
+    let pose = on_circle(-90.0);
+    // Uploaded at once, then updated when the gap starts and ends.
+    let mut early = Scene::new(&sc, pref).unwrap();
+    assert!(
+        early.samples_floor(),
+        "the default camera samples the floor"
+    );
+    assert!(!early.renderer_mut().floor_uploaded());
+    let clean = early.render_overview(&pose, 0.5).unwrap();
+    assert!(early.renderer_mut().floor_uploaded());
+    let gap = early.render_overview(&pose, 1.5).unwrap();
+    let after = early.render_overview(&pose, 2.5).unwrap();
+    let shown = differing(&gap, &clean);
+    assert!(shown > 100, "the gap shows in the overview: {shown} pixels");
+    assert_eq!(
+        differing(&after, &clean),
+        0,
+        "the line is back after the gap"
+    );
+    // Uploaded at the first overview, after the camera frames painted the gap in.
+    let chassis = pixytrack::scene::flat_chassis(&pose);
+    let at = |_: f64| chassis;
+    let mut late = Scene::new(&sc, pref).unwrap();
+    late.render_frame(&at, 1.5, 0).unwrap();
+    assert!(
+        !late.renderer_mut().floor_uploaded(),
+        "camera frames do not upload it"
+    );
+    assert_eq!(
+        differing(&late.render_overview(&pose, 1.5).unwrap(), &gap),
+        0
+    );
+    // Painted in and out before the upload.
+    let mut later = Scene::new(&sc, pref).unwrap();
+    later.render_frame(&at, 1.5, 0).unwrap();
+    later.render_frame(&at, 2.5, 1).unwrap();
+    assert!(!later.renderer_mut().floor_uploaded());
+    assert_eq!(
+        differing(&later.render_overview(&pose, 2.5).unwrap(), &clean),
+        0
+    );
+    assert_eq!(
+        differing(&later.render_overview(&pose, 1.5).unwrap(), &gap),
+        0
+    );
+}
+
 #[test]
 fn fade_object_light_and_noise() {
     let pose = on_circle(200.0);
