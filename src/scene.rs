@@ -184,6 +184,67 @@ impl DeferredFrame {
 /// Largest side of a pass-1 pinhole view, px.
 const PASS1_MAX_SIDE: u32 = 2048;
 
+/// The rotation of every camera of the rig (camera axes to {G}) for a chassis pose ({R} in
+/// {G}): the cameras differ only in their lens positions.
+fn camera_rotation(chassis: &Isometry3<f64>) -> Rotation3<f64> {
+    chassis.rotation.to_rotation_matrix() * camera_in_robot()
+}
+
+/// [`Scene::camera_pose`] of camera `i` of `rig` given the cameras' common rotation for
+/// `chassis` ([`camera_rotation`]): the same bytes, the rotation made once for the three
+/// cameras.
+fn camera_pose_on(
+    rig: &SensorRig,
+    i: usize,
+    chassis: &Isometry3<f64>,
+    rotation: &Rotation3<f64>,
+) -> CameraPose {
+    let l = rig.lens[i];
+    let p = chassis * nalgebra::Point3::new(l[0], l[1], rig.height);
+    CameraPose {
+        position: p.coords,
+        rotation: *rotation,
+    }
+}
+
+/// One chassis pose ({R} in {G}) and the cameras' rotation for it ([`camera_rotation`]).
+type ChassisAt = (Isometry3<f64>, Rotation3<f64>);
+
+/// The sub-exposures of camera `i` of `rig` at `times` (a [`sensor::schedule`] ending at
+/// `t`): each time's pose, the previous one's where a time repeats, `end` at `t` itself, and
+/// otherwise the camera's pose on the chassis pose `chassis_at` gives there. `shared` holds,
+/// per time, that chassis pose and the cameras' rotation once made, for the next camera with
+/// the same times (the three cameras' times are the same when their exposures and
+/// sub-exposure counts are): the chassis pose is interpolated once per time instead of once
+/// per camera, with the bytes of [`Scene::camera_pose`] on `chassis_at(time)`.
+fn subexposures(
+    rig: &SensorRig,
+    i: usize,
+    times: &[f64],
+    t: f64,
+    end: CameraPose,
+    chassis_at: &dyn Fn(f64) -> Isometry3<f64>,
+    shared: &mut Vec<Option<ChassisAt>>,
+) -> Vec<SubExposure> {
+    shared.resize(times.len(), None);
+    let mut subs: Vec<SubExposure> = Vec::with_capacity(times.len());
+    for (&tk, slot) in times.iter().zip(shared.iter_mut()) {
+        let pose = match subs.last() {
+            Some(last) if last.t == tk => last.pose,
+            _ if tk == t => end,
+            _ => {
+                let (chassis, rotation) = slot.get_or_insert_with(|| {
+                    let chassis = chassis_at(tk);
+                    (chassis, camera_rotation(&chassis))
+                });
+                camera_pose_on(rig, i, chassis, rotation)
+            }
+        };
+        subs.push(SubExposure { t: tk, pose });
+    }
+    subs
+}
+
 /// The robot frame {R} as a 3D isometry of a flat pose (origin on the floor, z up).
 pub fn flat_chassis(pose: &Pose) -> Isometry3<f64> {
     Isometry3::from_parts(
@@ -642,12 +703,16 @@ impl Scene {
     /// The pose of camera `i` for a chassis pose: lens at (x_i, y_i, `sensors.height`) in {R},
     /// looking down -z_R, image right = -y_R, image down = -x_R.
     pub fn camera_pose(&self, i: usize, chassis: &Isometry3<f64>) -> CameraPose {
-        let l = self.rig.lens[i];
-        let p = chassis * nalgebra::Point3::new(l[0], l[1], self.rig.height);
-        CameraPose {
-            position: p.coords,
-            rotation: chassis.rotation.to_rotation_matrix() * camera_in_robot(),
-        }
+        self.camera_pose_with(i, chassis, &camera_rotation(chassis))
+    }
+
+    fn camera_pose_with(
+        &self,
+        i: usize,
+        chassis: &Isometry3<f64>,
+        rotation: &Rotation3<f64>,
+    ) -> CameraPose {
+        camera_pose_on(&self.rig, i, chassis, rotation)
     }
 
     /// Renders the three cameras' frames of the exposure that ends at `t` (s), the chassis
@@ -726,29 +791,40 @@ impl Scene {
         let readout = p.rolling_shutter_ms / 1000.0;
         let rows = geom.size[1];
         let mut plans = Vec::with_capacity(3);
+        let now_rotation = camera_rotation(&now);
+        // The chassis at the exposure's start and at each sub-exposure time, shared by the
+        // cameras whose exposure (and sub-exposure count) is the one these were made for.
+        let mut at_start: Option<(f64, ChassisAt)> = None;
+        let mut shared: Option<(f64, usize, Vec<Option<ChassisAt>>)> = None;
         for (i, cam) in cams.iter_mut().enumerate() {
             let exposure = if p.motion_blur {
                 self.exposure_ms[i] / 1000.0
             } else {
                 0.0
             };
-            let end = self.camera_pose(i, &now);
+            let end = self.camera_pose_with(i, &now, &now_rotation);
             let n = if exposure > 0.0 {
-                let start = self.camera_pose(i, &chassis_at(t - exposure));
+                let (chassis, rotation) = match at_start {
+                    Some((e, cr)) if e.to_bits() == exposure.to_bits() => cr,
+                    _ => {
+                        let c = chassis_at(t - exposure);
+                        let cr = (c, camera_rotation(&c));
+                        at_start = Some((exposure, cr));
+                        cr
+                    }
+                };
+                let start = self.camera_pose_with(i, &chassis, &rotation);
                 sensor::subexposures_for(sensor::motion_px(&geom, &start, &end))
             } else {
                 1
             };
             let (times, ranges) = sensor::schedule(t, exposure, readout, rows, n);
-            let mut subs: Vec<SubExposure> = Vec::with_capacity(times.len());
-            for &tk in &times {
-                let pose = match subs.last() {
-                    Some(last) if last.t == tk => last.pose,
-                    _ if tk == t => end,
-                    _ => self.camera_pose(i, &chassis_at(tk)),
-                };
-                subs.push(SubExposure { t: tk, pose });
-            }
+            let mut cache = match shared.take() {
+                Some((e, m, c)) if e.to_bits() == exposure.to_bits() && m == n => c,
+                _ => Vec::new(),
+            };
+            let subs = subexposures(&self.rig, i, &times, t, end, chassis_at, &mut cache);
+            shared = Some((exposure, n, cache));
             let (view, lod) = match &self.floor_map {
                 Some(map) => (None, sensor::floor_lod(&geom, &end, map.metres_per_texel())),
                 None => {
@@ -1049,4 +1125,91 @@ pub fn base_floor(sc: &Scenario) -> Result<FloorImage, RenderError> {
     paint_floor_barcodes(&mut img, &f.barcodes, f.color, f.line_color);
     crate::stop::check()?;
     Ok(img)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::cell::Cell;
+
+    /// The pose of camera `i` as the per-camera path made it before the poses were shared:
+    /// the chassis interpolated for this camera, its rotation made for this camera.
+    fn own_pose(rig: &SensorRig, i: usize, chassis: &Isometry3<f64>) -> CameraPose {
+        let l = rig.lens[i];
+        let p = chassis * nalgebra::Point3::new(l[0], l[1], rig.height);
+        CameraPose {
+            position: p.coords,
+            rotation: chassis.rotation.to_rotation_matrix() * camera_in_robot(),
+        }
+    }
+
+    #[test]
+    fn shared_subexposure_poses_are_each_cameras_own_bytes() {
+        let rig = SensorRig {
+            lens: [[0.25, 0.01], [0.0, -0.02], [-0.25, 0.03]],
+            height: 0.45,
+            fov_deg: [60.0, 40.0],
+            resolution: [316, 208],
+            footprint: [0.52, 0.33],
+        };
+        // A tilting, turning chassis, slerped between two poses like the plant's history.
+        let a = Isometry3::from_parts(
+            Translation3::new(1.8, 0.8, 0.01),
+            UnitQuaternion::from_euler_angles(0.01, -0.02, 0.3),
+        );
+        let b = Isometry3::from_parts(
+            Translation3::new(1.83, 0.84, 0.012),
+            UnitQuaternion::from_euler_angles(-0.015, 0.01, 0.37),
+        );
+        let calls = Cell::new(0usize);
+        let chassis_at = |tk: f64| {
+            calls.set(calls.get() + 1);
+            chassis_at_uncounted(&a, &b, tk)
+        };
+        let t = 1.0;
+        for (exposure, readout, n) in [(0.010, 0.012, 8), (0.004, 0.0, 3), (0.0, 0.02, 1)] {
+            let (times, _) = sensor::schedule(t, exposure, readout, 416, n);
+            let now = chassis_at(t);
+            let mut shared = Vec::new();
+            calls.set(0);
+            for i in 0..3 {
+                let end = own_pose(&rig, i, &now);
+                let subs = subexposures(&rig, i, &times, t, end, &chassis_at, &mut shared);
+                assert_eq!(subs.len(), times.len());
+                for (k, (sub, &tk)) in subs.iter().zip(&times).enumerate() {
+                    let want = if k > 0 && times[k - 1] == tk {
+                        subs[k - 1].pose
+                    } else if tk == t {
+                        end
+                    } else {
+                        own_pose(&rig, i, &chassis_at_uncounted(&a, &b, tk))
+                    };
+                    assert_eq!(sub.t.to_bits(), tk.to_bits());
+                    assert_eq!(sub.pose, want, "camera {i}, sub-exposure {k} at {tk}");
+                    let bits = |p: &CameraPose| {
+                        let m = p.rotation.matrix();
+                        (0..3)
+                            .map(|c| p.position[c].to_bits())
+                            .chain(m.iter().map(|v| v.to_bits()))
+                            .collect::<Vec<u64>>()
+                    };
+                    assert_eq!(bits(&sub.pose), bits(&want));
+                }
+            }
+            // One interpolation per distinct time for the three cameras together.
+            let distinct = times
+                .iter()
+                .enumerate()
+                .filter(|&(k, &tk)| tk != t && (k == 0 || times[k - 1] != tk))
+                .count();
+            assert_eq!(calls.get(), distinct, "exposure {exposure}, n {n}");
+        }
+    }
+
+    fn chassis_at_uncounted(a: &Isometry3<f64>, b: &Isometry3<f64>, tk: f64) -> Isometry3<f64> {
+        let s = ((tk - 0.95) / 0.05).clamp(0.0, 1.0);
+        let q = a.rotation.try_slerp(&b.rotation, s, 1e-12).unwrap();
+        let p = a.translation.vector.lerp(&b.translation.vector, s);
+        Isometry3::from_parts(Translation3::from(p), q)
+    }
 }
