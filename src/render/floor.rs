@@ -277,12 +277,15 @@ impl FloorImage {
     }
 
     /// Blends `rgb` with opacity `alpha` (0..1) into every texel, weighted by the coverage
-    /// given by `signed_distance` (m; negative inside the shape), over `rect`.
+    /// given by `signed_distance` (m; negative inside the shape), over `rect`. `annulus`, when
+    /// given, bounds the texels the shape can cover (see [`Annulus`]); the others are not
+    /// looked at.
     fn paint_sdf(
         &mut self,
         rect: TexelRect,
         rgb: [u8; 3],
         alpha: f64,
+        annulus: Option<Annulus>,
         signed_distance: impl Fn([f64; 2]) -> f64 + Sync,
     ) -> TexelRect {
         let s = self.metres_per_texel;
@@ -329,8 +332,19 @@ impl FloorImage {
                 let j = r.y0 + k as u32;
                 // The centre's y of `texel_center` for row j (x from the first row's).
                 let y = (hm - f64::from(j) - 0.5) * s;
-                for (px, c) in row[a..b].chunks_exact_mut(4).zip(&centres) {
-                    paint([c[0], y], px);
+                let row = &mut row[a..b];
+                let spans = match annulus {
+                    Some(an) => an.spans(y, s, r.x0, r.x1),
+                    None => [(r.x0, r.x1), (r.x1, r.x1)],
+                };
+                for (i0, i1) in spans {
+                    let (k0, k1) = ((i0 - r.x0) as usize, (i1 - r.x0) as usize);
+                    for (px, c) in row[4 * k0..4 * k1]
+                        .chunks_exact_mut(4)
+                        .zip(&centres[k0..k1])
+                    {
+                        paint([c[0], y], px);
+                    }
                 }
             });
         r
@@ -352,7 +366,8 @@ impl FloorImage {
             [center[0] + reach, center[1] + reach],
         );
         let hw = width / 2.0;
-        self.paint_sdf(rect, rgb, alpha, |p| {
+        let annulus = Annulus::of_ring(center, radius, hw, self.metres_per_texel);
+        self.paint_sdf(rect, rgb, alpha, Some(annulus), |p| {
             let r = (p[0] - center[0]).hypot(p[1] - center[1]);
             (r - radius).abs() - hw
         })
@@ -384,7 +399,10 @@ impl FloorImage {
             [center[0] + reach, center[1] + reach],
         );
         let hw = width / 2.0;
-        self.paint_sdf(rect, rgb, alpha, |p| {
+        // The arc's distance is at least the ring's (`radial` below): the ring's annulus
+        // bounds it too.
+        let annulus = Annulus::of_ring(center, radius, hw, self.metres_per_texel);
+        self.paint_sdf(rect, rgb, alpha, Some(annulus), |p| {
             let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
             let r = dx.hypot(dy);
             let radial = (r - radius).abs() - hw;
@@ -484,7 +502,7 @@ impl FloorImage {
                     };
                     // Full cover once a piece is within hw - s / 2: nearer ones change
                     // nothing.
-                    let r = self.paint_sdf(row, rgb, alpha, |p| {
+                    let r = self.paint_sdf(row, rgb, alpha, None, |p| {
                         let mut d = f64::INFINITY;
                         for &i in &list {
                             d = d.min(pieces[i as usize].distance(p));
@@ -534,7 +552,7 @@ impl FloorImage {
             [center[0] - reach, center[1] - reach],
             [center[0] + reach, center[1] + reach],
         );
-        self.paint_sdf(rect, rgb, alpha, |p| {
+        self.paint_sdf(rect, rgb, alpha, None, |p| {
             (p[0] - center[0]).hypot(p[1] - center[1]) - radius
         })
     }
@@ -556,10 +574,75 @@ impl FloorImage {
         let rect = self.texel_rect([lo[0] - s, lo[1] - s], [hi[0] + s, hi[1] + s]);
         let c = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
         let h = [(hi[0] - lo[0]) / 2.0, (hi[1] - lo[1]) / 2.0];
-        self.paint_sdf(rect, rgb, alpha, |p| {
+        self.paint_sdf(rect, rgb, alpha, None, |p| {
             let q = [(p[0] - c[0]).abs() - h[0], (p[1] - c[1]).abs() - h[1]];
             q[0].max(0.0).hypot(q[1].max(0.0)) + q[0].max(q[1]).min(0.0)
         })
+    }
+}
+
+/// The texels a ring's paint can reach: those whose centre lies between `inner` and `outer`
+/// (m) of `center` (m in {G}). A texel's cover is above 0 only within half a texel of the
+/// ring's edge, so the bounds keep two texels to spare, and the column spans they give a
+/// row one more column on each side: the texels left out are those the painting leaves as
+/// they are.
+#[derive(Debug, Clone, Copy)]
+struct Annulus {
+    center: [f64; 2],
+    inner: f64,
+    outer: f64,
+}
+
+impl Annulus {
+    /// The annulus of a ring of mid radius `radius` and half width `half_width` (m) painted
+    /// in texels of `s` m.
+    fn of_ring(center: [f64; 2], radius: f64, half_width: f64, s: f64) -> Self {
+        Self {
+            center,
+            inner: radius - half_width - 2.0 * s,
+            outer: radius + half_width + 2.0 * s,
+        }
+    }
+
+    /// The columns of `x0..x1` (texels of `s` m) whose centres on the row at height `y` (m)
+    /// may lie in the annulus: two spans, left and right of the hole (an empty one as
+    /// `(x1, x1)`); the whole row when the bounds are not finite.
+    fn spans(&self, y: f64, s: f64, x0: u32, x1: u32) -> [(u32, u32); 2] {
+        let none = [(x1, x1), (x1, x1)];
+        if !(self.inner.is_finite() && self.outer.is_finite() && s > 0.0) {
+            return [(x0, x1), (x1, x1)];
+        }
+        let dy = y - self.center[1];
+        let dy2 = dy * dy;
+        let o2 = self.outer * self.outer;
+        if o2 < dy2 || dy2.is_nan() {
+            return none;
+        }
+        let xo = (o2 - dy2).sqrt();
+        // Column of a centre at x: x = (i + 0.5) s.
+        let col = |x: f64| x / s - 0.5;
+        let clamp = |v: f64| -> u32 {
+            if v.is_nan() || v <= f64::from(x0) {
+                x0
+            } else if v >= f64::from(x1) {
+                x1
+            } else {
+                v as u32
+            }
+        };
+        let lo = clamp(col(self.center[0] - xo).floor() - 1.0);
+        let hi = clamp(col(self.center[0] + xo).ceil() + 2.0);
+        let i2 = self.inner * self.inner;
+        if self.inner > 0.0 && i2 > dy2 {
+            let xi = (i2 - dy2).sqrt();
+            // The hole's columns, one short on each side.
+            let h0 = clamp(col(self.center[0] - xi).ceil() + 1.0).max(lo);
+            let h1 = clamp(col(self.center[0] + xi).floor()).min(hi);
+            if h0 < h1 {
+                return [(lo, h0), (h1, hi)];
+            }
+        }
+        [(lo, hi), (hi, hi)]
     }
 }
 
@@ -876,13 +959,99 @@ mod tests {
             x1: w,
             y1: h,
         };
-        img.paint_sdf(all, rgb, alpha, |p| {
+        img.paint_sdf(all, rgb, alpha, None, |p| {
             pieces
                 .iter()
                 .map(|q| q.distance(p))
                 .fold(f64::INFINITY, f64::min)
                 - hw
         });
+    }
+
+    /// `paint_sdf`'s blend, texel by texel on this thread over the whole floor: the
+    /// reference for the row-parallel painter and its annulus spans.
+    fn paint_plainly(
+        img: &mut FloorImage,
+        rgb: [u8; 3],
+        alpha: f64,
+        signed_distance: impl Fn([f64; 2]) -> f64,
+    ) {
+        let s = img.metres_per_texel;
+        let [w, h] = img.dimensions();
+        let all = TexelRect {
+            x0: 0,
+            y0: 0,
+            x1: w,
+            y1: h,
+        };
+        img.map_region(all, |p, px| {
+            let cover = (0.5 - signed_distance(p) / s).clamp(0.0, 1.0) * alpha;
+            if cover > 0.0 {
+                for (c, &target) in px.0.iter_mut().zip(rgb.iter()) {
+                    let v = f64::from(*c) + (f64::from(target) - f64::from(*c)) * cover;
+                    *c = v.round().clamp(0.0, 255.0) as u8;
+                }
+            }
+        });
+    }
+
+    /// Rings and arcs large enough for the row-parallel painter, which looks only at the
+    /// texels of each row within the ring's annulus: the bytes of painting every texel on
+    /// one thread, for rings inside the floor, cut by its edges, thinner than a texel, and
+    /// wider than their radius.
+    #[test]
+    fn ring_painting_in_parallel_spans_gives_the_plain_bytes() {
+        use std::f64::consts::TAU;
+        let mut base = FloorImage::filled([0.9, 0.7], 0.002, [200, 190, 180]).unwrap();
+        // A floor that is not uniform, so that every blend shows.
+        base.map_region(
+            TexelRect {
+                x0: 0,
+                y0: 0,
+                x1: 450,
+                y1: 350,
+            },
+            |p, px| px.0[1] = ((p[0] * 997.0 + p[1] * 331.0) as u32 % 251) as u8,
+        );
+        let rings: [([f64; 2], f64, f64); 5] = [
+            ([0.45, 0.35], 0.3, 0.02),
+            ([0.1, 0.6], 0.45, 0.03),
+            ([0.45, 0.35], 0.28, 0.0013),
+            ([0.5, 0.3], 0.2, 0.5),
+            ([0.4444, 0.3333], 0.2501, 0.0047),
+        ];
+        for (center, radius, width) in rings {
+            let mut fast = base.clone();
+            fast.paint_ring(center, radius, width, [10, 20, 30], 0.8);
+            let mut plain = base.clone();
+            let hw = width / 2.0;
+            paint_plainly(&mut plain, [10, 20, 30], 0.8, |p| {
+                ((p[0] - center[0]).hypot(p[1] - center[1]) - radius).abs() - hw
+            });
+            assert!(fast == plain, "ring {center:?} r {radius} w {width}");
+            assert!(
+                fast != base,
+                "ring {center:?} r {radius} w {width} painted nothing"
+            );
+            let (start, end) = (1.0, 1.0 + 0.7 * TAU);
+            let mut fast = base.clone();
+            fast.paint_ring_arc(center, radius, width, start, end, [90, 0, 250], 1.0);
+            let mut plain = base.clone();
+            let span = end - start;
+            paint_plainly(&mut plain, [90, 0, 250], 1.0, |p| {
+                let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
+                let r = dx.hypot(dy);
+                let radial = (r - radius).abs() - hw;
+                let a = (dy.atan2(dx) - start).rem_euclid(TAU);
+                let angular = if a <= span {
+                    -(a.min(span - a)) * r
+                } else {
+                    (a - span).min(TAU - a) * r
+                };
+                radial.max(angular)
+            });
+            assert!(fast == plain, "arc {center:?} r {radius} w {width}");
+        }
     }
 
     /// Lines and arcs of every size, some off the floor, some crossing, a dense zigzag: the

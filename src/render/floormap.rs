@@ -136,6 +136,13 @@ impl MapLevel {
                     std::array::from_fn(|_| (Vec::with_capacity(tiles[0]), Vec::new()));
                 let mut bufs = [[0u8; TILE_BYTES]; 3];
                 for tx in 0..tiles[0] {
+                    // Most of a floor is one paint: such a tile is uniform in every channel.
+                    if let Some(rgb) = uniform_rgb(picture, tx, ty) {
+                        for ((entries, _), v) in out.iter_mut().zip(rgb) {
+                            entries.push(UNIFORM | u32::from(v));
+                        }
+                        continue;
+                    }
                     fill_tiles(picture, tx, ty, &mut bufs);
                     for ((entries, data), buf) in out.iter_mut().zip(&bufs) {
                         entries.push(tile_entry_of(buf, data));
@@ -306,6 +313,27 @@ fn fill_tile(picture: &RgbaImage, c: usize, tx: usize, ty: usize, buf: &mut [u8;
             buf[j * SIDE + i] = px[(y * w + x) * 4 + c];
         }
     }
+}
+
+/// The colour of tile (`tx`, `ty`) with its apron when all its texels (clamped at the edge,
+/// as [`fill_tile`] reads them) hold it; `None` otherwise.
+fn uniform_rgb(picture: &RgbaImage, tx: usize, ty: usize) -> Option<[u8; 3]> {
+    let (w, h) = (picture.width() as usize, picture.height() as usize);
+    let px = picture.as_raw();
+    let (x0, y0) = (tx * TILE, ty * TILE);
+    // The columns fill_tile reads: x0 ..= min(x0 + TILE, w - 1) (x0 < w for every tile).
+    let x1 = (x0 + TILE).min(w - 1);
+    let rgb = |t: &[u8]| u32::from_le_bytes([t[0], t[1], t[2], 0]);
+    let first = &px[(y0 * w + x0) * 4..][..4];
+    let want = rgb(first);
+    for j in 0..SIDE {
+        let y = (y0 + j).min(h - 1);
+        let row = &px[(y * w + x0) * 4..(y * w + x1 + 1) * 4];
+        if !row.chunks_exact(4).all(|t| rgb(t) == want) {
+            return None;
+        }
+    }
+    Some([first[0], first[1], first[2]])
 }
 
 /// [`fill_tile`] of the three colour channels at once (one read of each texel).
