@@ -323,13 +323,16 @@ fn uniform_rgb(picture: &RgbaImage, tx: usize, ty: usize) -> Option<[u8; 3]> {
     let (x0, y0) = (tx * TILE, ty * TILE);
     // The columns fill_tile reads: x0 ..= min(x0 + TILE, w - 1) (x0 < w for every tile).
     let x1 = (x0 + TILE).min(w - 1);
-    let rgb = |t: &[u8]| u32::from_le_bytes([t[0], t[1], t[2], 0]);
-    let first = &px[(y0 * w + x0) * 4..][..4];
-    let want = rgb(first);
+    let first: [u8; 4] = px[(y0 * w + x0) * 4..][..4]
+        .try_into()
+        .expect("four bytes a texel");
+    // The first texel repeated: a row of one paint (alpha too, as painted floors are) is one
+    // comparison of bytes; any other row is looked at texel by texel, alpha left out.
+    let pattern: [u8; SIDE * 4] = std::array::from_fn(|k| first[k % 4]);
     for j in 0..SIDE {
         let y = (y0 + j).min(h - 1);
         let row = &px[(y * w + x0) * 4..(y * w + x1 + 1) * 4];
-        if !row.chunks_exact(4).all(|t| rgb(t) == want) {
+        if row != &pattern[..row.len()] && !row.chunks_exact(4).all(|t| t[..3] == first[..3]) {
             return None;
         }
     }
@@ -479,7 +482,8 @@ mod tests {
             } else {
                 200
             };
-            image::Rgba([v, v / 2 + 1, 255 - v, 255])
+            // Alpha varies (the map does not keep it): a tile is uniform by its colour.
+            image::Rgba([v, v / 2 + 1, 255 - v, ((x * 31 + y * 17) % 256) as u8])
         })
     }
 
@@ -517,6 +521,11 @@ mod tests {
         let level = MapLevel::new(&flat);
         assert!(level.channels.iter().all(|c| c.data.is_empty()));
         assert_eq!(level.quad(1, 299, 199), Quad::Uniform(8));
+        // So is one colour under an alpha that varies.
+        let veiled = RgbaImage::from_fn(300, 200, |x, y| image::Rgba([9, 8, 7, (x ^ y) as u8]));
+        let level = MapLevel::new(&veiled);
+        assert!(level.channels.iter().all(|c| c.data.is_empty()));
+        assert_eq!(level.quad(2, 150, 100), Quad::Uniform(7));
     }
 
     #[test]
