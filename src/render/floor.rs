@@ -261,12 +261,7 @@ impl FloorImage {
         mut f: impl FnMut([f64; 2], &mut Rgba<u8>),
     ) -> TexelRect {
         let [w, h] = self.dimensions();
-        let r = TexelRect {
-            x0: rect.x0.min(w),
-            y0: rect.y0.min(h),
-            x1: rect.x1.min(w),
-            y1: rect.y1.min(h),
-        };
+        let r = rect.clamped(w, h);
         for j in r.y0..r.y1 {
             for i in r.x0..r.x1 {
                 let c = self.texel_center(i, j);
@@ -305,12 +300,7 @@ impl FloorImage {
             }
         };
         let [w, h] = self.dimensions();
-        let r = TexelRect {
-            x0: rect.x0.min(w),
-            y0: rect.y0.min(h),
-            x1: rect.x1.min(w),
-            y1: rect.y1.min(h),
-        };
+        let r = rect.clamped(w, h);
         // Each texel on its own (the bytes of `map_region`): a large shape's rows in
         // parallel, a small one's (a path's 8-texel rows) on this thread.
         const PARALLEL_TEXELS: u64 = 1 << 16;
@@ -403,17 +393,7 @@ impl FloorImage {
         // bounds it too.
         let annulus = Annulus::of_ring(center, radius, hw, self.metres_per_texel);
         self.paint_sdf(rect, rgb, alpha, Some(annulus), |p| {
-            let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
-            let r = dx.hypot(dy);
-            let radial = (r - radius).abs() - hw;
-            // Angle of p measured from `start`, in [0, 2 pi).
-            let a = (dy.atan2(dx) - start).rem_euclid(TAU);
-            let angular = if a <= span {
-                -(a.min(span - a)) * r
-            } else {
-                (a - span).min(TAU - a) * r
-            };
-            radial.max(angular)
+            arc_distance(p, center, radius, hw, start, span)
         })
     }
 
@@ -814,6 +794,25 @@ pub fn next_mip(src: &RgbaImage) -> RgbaImage {
     dst
 }
 
+/// Signed distance (m) from floor point `p` to the band of half-width `hw` (m) along the arc
+/// of `radius` about `center` that starts at angle `start` and spans `span` rad
+/// counter-clockwise: the larger of the radial distance to the band and the distance along
+/// the circle past the arc's nearer end (negative inside).
+fn arc_distance(p: [f64; 2], center: [f64; 2], radius: f64, hw: f64, start: f64, span: f64) -> f64 {
+    use std::f64::consts::TAU;
+    let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
+    let r = dx.hypot(dy);
+    let radial = (r - radius).abs() - hw;
+    // Angle of p measured from `start`, in [0, 2 pi).
+    let a = (dy.atan2(dx) - start).rem_euclid(TAU);
+    let angular = if a <= span {
+        -(a.min(span - a)) * r
+    } else {
+        (a - span).min(TAU - a) * r
+    };
+    radial.max(angular)
+}
+
 /// Copies `rect` of `base` into level 0 of `levels` and recomputes the texels of every
 /// level that depend on it. Returns the changed rectangle per level. (The renderer keeps no
 /// level 0 and calls [`update_mips_above`]; this full-chain form is the tests' reference.)
@@ -1039,16 +1038,7 @@ mod tests {
             let mut plain = base.clone();
             let span = end - start;
             paint_plainly(&mut plain, [90, 0, 250], 1.0, |p| {
-                let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
-                let r = dx.hypot(dy);
-                let radial = (r - radius).abs() - hw;
-                let a = (dy.atan2(dx) - start).rem_euclid(TAU);
-                let angular = if a <= span {
-                    -(a.min(span - a)) * r
-                } else {
-                    (a - span).min(TAU - a) * r
-                };
-                radial.max(angular)
+                arc_distance(p, center, radius, hw, start, span)
             });
             assert!(fast == plain, "arc {center:?} r {radius} w {width}");
         }

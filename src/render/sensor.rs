@@ -1755,6 +1755,14 @@ pub const MAX_SUBEXPOSURES: usize = 16;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The sub-exposures at `times` of a camera whose pose at time t is `at(t)`.
+    fn subs_at(times: &[f64], at: impl Fn(f64) -> CameraPose) -> Vec<SubExposure> {
+        times
+            .iter()
+            .map(|&t| SubExposure { t, pose: at(t) })
+            .collect()
+    }
     use crate::config::CameraModel;
 
     #[test]
@@ -1868,10 +1876,7 @@ mod tests {
         let end = CameraPose::straight_down([1.0, 2.0, 0.45], 0.3);
         let at = |t: f64| CameraPose::straight_down([1.0 + 0.5 * t, 2.0, 0.45], 0.3 + 1.5 * t);
         let (times, rows) = schedule(0.0, 0.010, 0.012, 416, 5);
-        let subs: Vec<SubExposure> = times
-            .iter()
-            .map(|&t| SubExposure { t, pose: at(t) })
-            .collect();
+        let subs = subs_at(&times, at);
         let probes: Vec<CameraPose> = subs.iter().map(|s| s.pose).collect();
         let view = pinhole_for(&g, &end, &probes, 2048);
         let picture = RgbaImage::from_fn(view.size[0], view.size[1], |x, y| {
@@ -1956,10 +1961,7 @@ mod tests {
         ] {
             p.lamp = lamp;
             let at = |t: f64| CameraPose::straight_down([x0 + 0.8 * t, 0.4, z], 0.3 + 1.5 * t);
-            let subs: Vec<SubExposure> = times
-                .iter()
-                .map(|&t| SubExposure { t, pose: at(t) })
-                .collect();
+            let subs = subs_at(&times, at);
             let input = ExposeInput {
                 params: &p,
                 exposure_ms: 10.0,
@@ -2010,10 +2012,7 @@ mod tests {
         let map = FloorMap::new(&floor, [96, 90, 80]);
         let (times, rows) = schedule(0.0, 0.010, 0.012, 416, 4);
         let at = |t: f64| CameraPose::straight_down([0.6 + 0.8 * t, 0.4, 0.45], 0.3 + 1.5 * t);
-        let subs: Vec<SubExposure> = times
-            .iter()
-            .map(|&t| SubExposure { t, pose: at(t) })
-            .collect();
+        let subs = subs_at(&times, at);
         let input = ExposeInput {
             params: &p,
             exposure_ms: 10.0,
