@@ -614,6 +614,12 @@ pub fn run_live(
         }
         _ => None,
     };
+    if video.is_none() && mcap.is_none() {
+        // Nothing will ask for a camera frame's full raw frames or video views.
+        if let Some(Ok(mut scene)) = sim.sensing().scene().as_ref().map(|s| s.lock()) {
+            scene.set_full_frames(false);
+        }
+    }
     let footprint = crate::geometry::SensorRig::of(sc).footprint;
     let route = crate::track::route_of(sc);
     let mut metrics = match sc.track.shape {

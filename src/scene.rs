@@ -62,14 +62,19 @@ pub enum FullFrame {
     Ready(SensorFrame),
     /// Made on demand from the pass-1 pictures ([`DeferredFrame::frame`]).
     Deferred(Box<DeferredFrame>),
+    /// Not made, nor makeable: the scene was told that no full frame would be asked for
+    /// ([`Scene::set_full_frames`]), so only the sensor rows the working images read got
+    /// their sub-exposure poses.
+    Dropped,
 }
 
 impl FullFrame {
-    /// The full frame (making it if it is deferred).
-    pub fn into_frame(self) -> SensorFrame {
+    /// The full frame (making it if it is deferred); `None` when it was dropped.
+    pub fn into_frame(self) -> Option<SensorFrame> {
         match self {
-            Self::Ready(f) => f,
-            Self::Deferred(d) => d.frame(),
+            Self::Ready(f) => Some(f),
+            Self::Deferred(d) => Some(d.frame()),
+            Self::Dropped => None,
         }
     }
 }
@@ -337,6 +342,9 @@ pub struct Scene {
     sensor_s: f64,
     /// Pass-1 pictures of a frame done with, for the next frame to render into.
     spare: Option<[RgbaImage; 3]>,
+    /// Whether a frame's full raw frames and video views may be asked for after its working
+    /// images ([`Self::set_full_frames`]).
+    full_frames: bool,
     /// The floor, tiled, when the sensor models sample it directly (`render.camera_sampling
     /// = "auto"` and nothing but the floor in view: no obstacles).
     floor_map: Option<Arc<FloorMap>>,
@@ -413,6 +421,7 @@ impl Scene {
             seed: sc.seed,
             sensor_s: 0.0,
             spare: None,
+            full_frames: true,
             floor_map,
             renderer,
             base_floor,
@@ -688,6 +697,15 @@ impl Scene {
         std::mem::take(&mut self.sensor_s)
     }
 
+    /// Whether the full raw frames and video views of a frame may be asked for after its
+    /// working images (`true` when a scene is made). A run that writes no video and no
+    /// `run.mcap` and serves no live view sets `false`: the sensor models then make the
+    /// sub-exposure poses of only the sensor rows the line programs read (the working
+    /// images keep their bytes), and camera sensing has no [`crate::sensing::Sensing::camera_frame`].
+    pub fn set_full_frames(&mut self, on: bool) {
+        self.full_frames = on;
+    }
+
     /// Hands back a deferred frame that is done with: the next frame renders its pass-1
     /// pictures into the same memory.
     pub fn recycle(&mut self, frame: DeferredFrame) {
@@ -743,7 +761,11 @@ impl Scene {
         t: f64,
         frame: u64,
     ) -> Result<SensorFrame, RenderError> {
-        Ok(self.render(chassis_at, t, frame, false)?.full.into_frame())
+        // A render for the full frame never drops it (only working-image renders do).
+        self.render(chassis_at, t, frame, false)?
+            .full
+            .into_frame()
+            .ok_or_else(|| RenderError::InvalidInput("the full frame was dropped".into()))
     }
 
     /// The exposure of [`Self::render_frame`] for the line programs: with a sensor model on
@@ -801,6 +823,17 @@ impl Scene {
         let p = self.camera;
         let readout = p.rolling_shutter_ms / 1000.0;
         let rows = geom.size[1];
+        let effects: [PixelEffects; 3] =
+            std::array::from_fn(|i| self.faults.pixel_effects(i, t, frame));
+        // A faulted gain or noise acts sample by sample (the working image's samples get
+        // exactly their raw frame's values); a faulted blur needs the rows in between.
+        let fast = working_only && !p.auto_exposure && effects.iter().all(|f| f.blur < 1.0);
+        // No full frame will be asked for: the working images' rows alone get sub-exposure
+        // poses (from the floor; a pass-1 view is sized from every row's poses).
+        let lean = fast
+            && !self.full_frames
+            && self.floor_map.is_some()
+            && sensor::working_supported(&geom);
         let mut plans = Vec::with_capacity(3);
         let now_rotation = camera_rotation(&now);
         // The chassis at the exposure's start and at each sub-exposure time, shared by the
@@ -829,7 +862,11 @@ impl Scene {
             } else {
                 1
             };
-            let (times, ranges) = sensor::schedule(t, exposure, readout, rows, n);
+            let (times, ranges) = if lean {
+                sensor::schedule_rows(t, exposure, readout, rows, n, sensor::is_working_row)
+            } else {
+                sensor::schedule(t, exposure, readout, rows, n)
+            };
             let mut cache = match shared.take() {
                 Some((e, m, c)) if e.to_bits() == exposure.to_bits() && m == n => c,
                 _ => Vec::new(),
@@ -900,8 +937,6 @@ impl Scene {
             }
         };
         let used = self.exposure_ms;
-        let effects: [PixelEffects; 3] =
-            std::array::from_fn(|i| self.faults.pixel_effects(i, t, frame));
         let deferred = DeferredFrame {
             geom,
             params: p,
@@ -911,9 +946,6 @@ impl Scene {
             exposure_ms: used,
             effects: effects.clone(),
         };
-        // A faulted gain or noise acts sample by sample (the working image's samples get
-        // exactly their raw frame's values); a faulted blur needs the rows in between.
-        let fast = working_only && !p.auto_exposure && effects.iter().all(|f| f.blur < 1.0);
         let t0 = std::time::Instant::now();
         if fast {
             let mut working: Option<Vec<Vec<u8>>> =
@@ -928,7 +960,15 @@ impl Scene {
                     });
             }
             self.sensor_s += t0.elapsed().as_secs_f64();
-            if let Some(w) = working.and_then(|w| <[Vec<u8>; 3]>::try_from(w).ok()) {
+            let working = working.and_then(|w| <[Vec<u8>; 3]>::try_from(w).ok());
+            if lean {
+                // The stock sensor always has its working images.
+                return Ok(WorkingFrame {
+                    working,
+                    full: FullFrame::Dropped,
+                });
+            }
+            if let Some(w) = working {
                 return Ok(WorkingFrame {
                     working: Some(w),
                     full: FullFrame::Deferred(Box::new(deferred)),

@@ -1537,11 +1537,10 @@ fn expose_working_in(
     source: Source<'_>,
     input: &ExposeInput<'_>,
 ) -> Option<Vec<u8>> {
-    let [w, h] = geom.size;
-    if w != 632 || h != 4 * WORKING_HEIGHT {
+    if !working_supported(geom) {
         return None;
     }
-    let ex = Exposer::new(geom, source, input, |r| r % 4 < 2);
+    let ex = Exposer::new(geom, source, input, is_working_row);
     // Only greens are read: from the pass-1 picture, a plane of them is a quarter of the
     // picture for the caches.
     let greens: Vec<u8> = match source {
@@ -1703,26 +1702,53 @@ pub fn schedule(
     rows: usize,
     n: usize,
 ) -> (Vec<f64>, Vec<std::ops::Range<usize>>) {
+    schedule_rows(t, exposure, readout, rows, n, |_| true)
+}
+
+/// [`schedule`] of only the rows `keep` keeps: their times are those [`schedule`] gives
+/// them; every other row gets an empty range (at the place its times would start).
+pub fn schedule_rows(
+    t: f64,
+    exposure: f64,
+    readout: f64,
+    rows: usize,
+    n: usize,
+    keep: impl Fn(usize) -> bool,
+) -> (Vec<f64>, Vec<std::ops::Range<usize>>) {
     let n = if exposure > 0.0 { n.max(1) } else { 1 };
-    let mut times = Vec::with_capacity(rows * n);
+    let kept = (0..rows).filter(|&r| keep(r)).count();
+    let mut times = Vec::with_capacity(kept * n);
     let mut ranges = Vec::with_capacity(rows);
     for r in 0..rows {
-        let frac = if rows > 1 {
-            r as f64 / (rows - 1) as f64
-        } else {
-            1.0
-        };
-        let end = t - readout * (1.0 - frac);
         let start = times.len();
-        for k in 0..n {
-            times.push(end - exposure + exposure * (k as f64 + 0.5) / n as f64);
-        }
-        if exposure == 0.0 {
-            times[start] = end;
+        if keep(r) {
+            let frac = if rows > 1 {
+                r as f64 / (rows - 1) as f64
+            } else {
+                1.0
+            };
+            let end = t - readout * (1.0 - frac);
+            for k in 0..n {
+                times.push(end - exposure + exposure * (k as f64 + 0.5) / n as f64);
+            }
+            if exposure == 0.0 {
+                times[start] = end;
+            }
         }
         ranges.push(start..times.len());
     }
     (times, ranges)
+}
+
+/// Whether sensor row `r` of the stock sensor holds samples the working image reads: the
+/// greens of rows 4k and 4k + 1 (see [`expose_working`]).
+pub fn is_working_row(r: usize) -> bool {
+    r % 4 < 2
+}
+
+/// Whether [`expose_working`] serves a sensor of `geom`: the stock 632 x 416 one.
+pub fn working_supported(geom: &SensorGeometry) -> bool {
+    geom.size == [632, 4 * WORKING_HEIGHT]
 }
 
 /// Sensor pixels the image moves between two camera poses: the largest shift of the floor
@@ -1816,6 +1842,20 @@ mod tests {
         // A rolling shutter without exposure: each row at its own time.
         let (times, _) = schedule(1.0, 0.0, 0.03, 3, 1);
         assert_eq!(times, vec![0.97, 0.985, 1.0]);
+        // The working rows alone: their own times, every other row empty.
+        for (exposure, n) in [(0.010, 5), (0.0, 1)] {
+            let (all, all_rows) = schedule(1.0, exposure, 0.012, 416, n);
+            let (some, some_rows) = schedule_rows(1.0, exposure, 0.012, 416, n, is_working_row);
+            assert_eq!(some.len(), 208 * n);
+            for r in 0..416 {
+                let got = &some[some_rows[r].clone()];
+                if is_working_row(r) {
+                    assert_eq!(got, &all[all_rows[r].clone()], "row {r}");
+                } else {
+                    assert!(got.is_empty(), "row {r}");
+                }
+            }
+        }
     }
 
     #[test]

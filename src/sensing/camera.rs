@@ -232,8 +232,8 @@ impl Sensing for CameraSensing {
                     None => None,
                 },
                 (None, FullFrame::Ready(frame)) => Some(capture(frame, i)?),
-                // A deferred frame always comes with its working images.
-                (None, FullFrame::Deferred(_)) => None,
+                // A deferred or dropped frame always comes with its working images.
+                (None, FullFrame::Deferred(_) | FullFrame::Dropped) => None,
             };
         }
         // The three line programs are independent: they run side by side.
@@ -271,15 +271,16 @@ impl Sensing for CameraSensing {
             segments: segs,
             features: Some(Box::new(features.clone())),
         };
-        self.last = Some(match full {
-            FullFrame::Ready(frame) => LastFrame::Ready(camera_frame_of(t, frame, features)),
-            FullFrame::Deferred(frame) => LastFrame::Deferred {
+        self.last = match full {
+            FullFrame::Ready(frame) => Some(LastFrame::Ready(camera_frame_of(t, frame, features))),
+            FullFrame::Deferred(frame) => Some(LastFrame::Deferred {
                 t,
                 features,
                 frame,
                 made: std::cell::OnceCell::new(),
-            },
-        });
+            }),
+            FullFrame::Dropped => None,
+        };
         Ok(reading)
     }
 

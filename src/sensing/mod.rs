@@ -74,7 +74,8 @@ pub trait Sensing: Send {
     fn stage_times(&self) -> Vec<(&'static str, f64)> {
         Vec::new()
     }
-    /// The last rendered frame, for models that render.
+    /// The last rendered frame, for models that render (none from a scene told that no
+    /// full frame would be asked for: [`crate::scene::Scene::set_full_frames`]).
     fn camera_frame(&self) -> Option<&CameraFrame> {
         None
     }

@@ -179,3 +179,63 @@ fn floor_faults_reach_the_floor_source() {
         "the gap changes what camera 1 sees (max diff {max})"
     );
 }
+
+/// A scene told that no full frame will be asked for makes the sub-exposure poses of only the
+/// rows the working images read: the working images keep their bytes (motion blur, rolling
+/// shutter, noise and a camera-noise fault in play), and the full frame is dropped, not made.
+#[test]
+fn frames_without_their_full_frame_keep_the_working_images() {
+    use pixytrack::scene::FullFrame;
+    let text = format!(
+        "{}\n[[faults]]\nkind = \"camera_noise\"\nsigma = 6.0\nsensor = 2\n",
+        include_str!("../../assets/scenarios/paper-fig5.toml")
+    );
+    let sc = Scenario::parse(&text, "noise.toml", &["sensors.camera.model=pixy2".into()])
+        .unwrap_or_else(|e| panic!("{e}"));
+    let (mut keeps, mut drops) = (open(&sc), open(&sc));
+    drops.set_full_frames(false);
+    let c = Circle::from_track(&sc.track);
+    let motion = circling(c, 1.5, 0.3, -0.02);
+    for k in 0..12u64 {
+        let t = 0.2 + k as f64 / 60.0;
+        let a = keeps.render_working(&motion, t, k).unwrap();
+        let b = drops.render_working(&motion, t, k).unwrap();
+        assert!(matches!(a.full, FullFrame::Deferred(_)), "frame {k}");
+        assert!(matches!(b.full, FullFrame::Dropped), "frame {k}");
+        let (wa, wb) = (a.working.expect("working"), b.working.expect("working"));
+        for i in 0..3 {
+            assert!(wa[i] == wb[i], "frame {k}, camera {}", i + 1);
+        }
+        // The working images move from frame to frame (the test sees real frames).
+        assert!(wa[0].iter().any(|&v| v != wa[0][0]), "frame {k}");
+    }
+}
+
+/// A run that keeps no frames (no video, no `run.mcap`) senses exactly as one that keeps them:
+/// the same log, while its camera sensing has no full frame to give.
+#[test]
+fn a_run_that_keeps_no_frames_logs_as_one_that_does() {
+    use pixytrack::run::{run, RunOptions};
+    let sc = scenario(&["duration=1.5", "plant.model=rapier"]);
+    let rows = RunOptions {
+        adapter: test_preference(),
+        ..RunOptions::with_rows()
+    };
+    let lean = run(&sc, &rows, |_| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let mut with_mcap = sc.clone();
+    with_mcap.output.mcap = true;
+    let opts = RunOptions {
+        out_dir: Some(dir.path().join("run")),
+        plots: false,
+        video: None,
+        ..rows.clone()
+    };
+    let kept = run(&with_mcap, &opts, |_| {}).unwrap();
+    assert!(kept.mcap.is_some(), "the second run wrote run.mcap");
+    assert_eq!(lean.rows.len(), kept.rows.len());
+    assert!(lean.rows.len() > 80);
+    for (a, b) in lean.rows.iter().zip(&kept.rows) {
+        assert_eq!(format!("{a:?}"), format!("{b:?}"), "t = {}", a.t);
+    }
+}
