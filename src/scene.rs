@@ -373,7 +373,7 @@ impl Scene {
                     .then(|| Arc::new(SensorGeometry::new(rig.resolution, rig.fov_deg, &camera)));
                 (ctx, geometry)
             });
-            let floor = Self::floor_of(sc);
+            let floor = Self::floor_of(sc, &camera);
             let other = other
                 .join()
                 .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
@@ -445,10 +445,12 @@ impl Scene {
     }
 
     /// The floor of a scenario, its tiled map when the sensor models sample the floor
-    /// directly, its faults, whether one repaints the floor, and its obstacles.
+    /// directly (for `camera`, the effective camera), its faults, whether one repaints the
+    /// floor, and its obstacles.
     #[allow(clippy::type_complexity)]
     fn floor_of(
         sc: &Scenario,
+        camera: &CameraParams,
     ) -> Result<
         (
             FloorSpec,
@@ -467,7 +469,6 @@ impl Scene {
             image: base_floor,
         };
         let repaints = faults.iter().any(|(_, f)| paints_floor(&f.kind));
-        let camera = sc.sensors.camera.effective();
         let obstacles = crate::render::ObstacleDraw::of_scenario(sc);
         // The ideal pinhole stays a GPU raster: on the software adapter too, the sampler
         // below costs more than llvmpipe's raster of three 316 x 208 views.
@@ -732,16 +733,7 @@ impl Scene {
     /// The pose of camera `i` for a chassis pose: lens at (x_i, y_i, `sensors.height`) in {R},
     /// looking down -z_R, image right = -y_R, image down = -x_R.
     pub fn camera_pose(&self, i: usize, chassis: &Isometry3<f64>) -> CameraPose {
-        self.camera_pose_with(i, chassis, &camera_rotation(chassis))
-    }
-
-    fn camera_pose_with(
-        &self,
-        i: usize,
-        chassis: &Isometry3<f64>,
-        rotation: &Rotation3<f64>,
-    ) -> CameraPose {
-        camera_pose_on(&self.rig, i, chassis, rotation)
+        camera_pose_on(&self.rig, i, chassis, &camera_rotation(chassis))
     }
 
     /// Renders the three cameras' frames of the exposure that ends at `t` (s), the chassis
@@ -846,7 +838,7 @@ impl Scene {
             } else {
                 0.0
             };
-            let end = self.camera_pose_with(i, &now, &now_rotation);
+            let end = camera_pose_on(&self.rig, i, &now, &now_rotation);
             let n = if exposure > 0.0 {
                 let (chassis, rotation) = match at_start {
                     Some((e, cr)) if e.to_bits() == exposure.to_bits() => cr,
@@ -857,7 +849,7 @@ impl Scene {
                         cr
                     }
                 };
-                let start = self.camera_pose_with(i, &chassis, &rotation);
+                let start = camera_pose_on(&self.rig, i, &chassis, &rotation);
                 sensor::subexposures_for(sensor::motion_px(&geom, &start, &end))
             } else {
                 1

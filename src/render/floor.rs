@@ -290,14 +290,8 @@ impl FloorImage {
             0.0
         };
         let paint = |p: [f64; 2], px: &mut [u8]| {
-            let d = signed_distance(p);
-            let cover = (0.5 - d / s).clamp(0.0, 1.0) * alpha;
-            if cover > 0.0 {
-                for (c, &target) in px.iter_mut().zip(rgb.iter()) {
-                    let v = f64::from(*c) + (f64::from(target) - f64::from(*c)) * cover;
-                    *c = v.round().clamp(0.0, 255.0) as u8;
-                }
-            }
+            let cover = (0.5 - signed_distance(p) / s).clamp(0.0, 1.0) * alpha;
+            blend_texel(px, rgb, cover);
         };
         let [w, h] = self.dimensions();
         let r = rect.clamped(w, h);
@@ -312,16 +306,15 @@ impl FloorImage {
         let this = &*self;
         let centre = |i: u32, j: u32| this.texel_center(i, j);
         let centres: Vec<[f64; 2]> = (r.x0..r.x1).map(|i| centre(i, 0)).collect();
-        let hm = f64::from(h);
+        let rows_y: Vec<f64> = (r.y0..r.y1).map(|j| centre(r.x0, j)[1]).collect();
         let raw: &mut [u8] = &mut self.rgba;
         raw[r.y0 as usize * pitch..r.y1 as usize * pitch]
             .par_chunks_mut(pitch)
             .with_min_len(8)
             .enumerate()
             .for_each(|(k, row)| {
-                let j = r.y0 + k as u32;
-                // The centre's y of `texel_center` for row j (x from the first row's).
-                let y = (hm - f64::from(j) - 0.5) * s;
+                // The centres of row k: the first row's x, this row's y.
+                let y = rows_y[k];
                 let row = &mut row[a..b];
                 let spans = match annulus {
                     Some(an) => an.spans(y, s, r.x0, r.x1),
@@ -794,6 +787,17 @@ pub fn next_mip(src: &RgbaImage) -> RgbaImage {
     dst
 }
 
+/// Blends `rgb` into the texel `px` (RGBA8; alpha kept) with weight `cover` (0..1; nothing
+/// at or below 0), each channel rounded to 8 bits.
+fn blend_texel(px: &mut [u8], rgb: [u8; 3], cover: f64) {
+    if cover > 0.0 {
+        for (c, &target) in px.iter_mut().zip(rgb.iter()) {
+            let v = f64::from(*c) + (f64::from(target) - f64::from(*c)) * cover;
+            *c = v.round().clamp(0.0, 255.0) as u8;
+        }
+    }
+}
+
 /// Signed distance (m) from floor point `p` to the band of half-width `hw` (m) along the arc
 /// of `radius` about `center` that starts at angle `start` and spans `span` rad
 /// counter-clockwise: the larger of the radial distance to the band and the distance along
@@ -985,12 +989,7 @@ mod tests {
         };
         img.map_region(all, |p, px| {
             let cover = (0.5 - signed_distance(p) / s).clamp(0.0, 1.0) * alpha;
-            if cover > 0.0 {
-                for (c, &target) in px.0.iter_mut().zip(rgb.iter()) {
-                    let v = f64::from(*c) + (f64::from(target) - f64::from(*c)) * cover;
-                    *c = v.round().clamp(0.0, 255.0) as u8;
-                }
-            }
+            blend_texel(&mut px.0, rgb, cover);
         });
     }
 

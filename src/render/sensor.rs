@@ -1154,7 +1154,7 @@ fn expose_from_in(
     working: Option<&[u8]>,
 ) -> Vec<u8> {
     let [w, h] = geom.size;
-    let stock = w == 632 && h == 4 * WORKING_HEIGHT;
+    let stock = working_supported(geom);
     let working = working.filter(|k| stock && k.len() == WORKING_WIDTH * WORKING_HEIGHT);
     let ex = Exposer::new(geom, source, input, |_| true);
     let mut out = vec![0u8; w * h];
@@ -1194,7 +1194,7 @@ fn raw_row(
     for parity in 0..2 {
         // Raw column c of sensor row 4r + parity ^ 1 (greens: odd columns of row 4r,
         // even ones of row 4r + 1) is working column c of working row r.
-        if let Some(k) = working.filter(|_| row % 4 < 2 && row % 2 != parity) {
+        if let Some(k) = working.filter(|_| is_working_row(row) && row % 2 != parity) {
             let known = &k[(row / 4) * WORKING_WIDTH..][..w];
             for c in (parity..w).step_by(2) {
                 line[c] = known[c];
@@ -1782,6 +1782,27 @@ pub const MAX_SUBEXPOSURES: usize = 16;
 mod tests {
     use super::*;
 
+    /// A 10 ms exposure of camera `p` over `subs` (rows `rows`), lit by the lamp at
+    /// `lamp_pose`, with `overlays` and noise seed `seed`.
+    fn input_of<'a>(
+        p: &'a CameraParams,
+        subs: &'a [SubExposure],
+        rows: &'a [std::ops::Range<usize>],
+        lamp_pose: CameraPose,
+        overlays: &'a [Overlay],
+        seed: u64,
+    ) -> ExposeInput<'a> {
+        ExposeInput {
+            params: p,
+            exposure_ms: 10.0,
+            subs,
+            rows,
+            lamp_pose,
+            overlays,
+            seed,
+        }
+    }
+
     /// The sub-exposures at `times` of a camera whose pose at time t is `at(t)`.
     fn subs_at(times: &[f64], at: impl Fn(f64) -> CameraPose) -> Vec<SubExposure> {
         times
@@ -1932,15 +1953,7 @@ mod tests {
         ];
         for (lamp, ov) in [(false, &overlays[..0]), (true, &overlays[..])] {
             p.lamp = lamp;
-            let input = ExposeInput {
-                params: &p,
-                exposure_ms: 10.0,
-                subs: &subs,
-                rows: &rows,
-                lamp_pose: end,
-                overlays: ov,
-                seed: 99,
-            };
+            let input = input_of(&p, &subs, &rows, end, ov, 99);
             let reference = expose_reference(&g, &view, &picture, &input);
             let want = crate::vision::WorkingImage::from_bayer(632, 416, &reference).unwrap();
             let src = Source::Pinhole {
@@ -2002,15 +2015,7 @@ mod tests {
             p.lamp = lamp;
             let at = |t: f64| CameraPose::straight_down([x0 + 0.8 * t, 0.4, z], 0.3 + 1.5 * t);
             let subs = subs_at(&times, at);
-            let input = ExposeInput {
-                params: &p,
-                exposure_ms: 10.0,
-                subs: &subs,
-                rows: &rows,
-                lamp_pose: at(0.0),
-                overlays: ov,
-                seed: 7,
-            };
+            let input = input_of(&p, &subs, &rows, at(0.0), ov, 7);
             let lod = floor_lod(&g, &at(0.0), floor.metres_per_texel);
             assert_eq!(lod > 0.0, z > 1.0, "lod {lod} at height {z}");
             let reference = expose_floor_reference(&g, &levels, floor.extent(), bg, lod, &input);
@@ -2053,15 +2058,7 @@ mod tests {
         let (times, rows) = schedule(0.0, 0.010, 0.012, 416, 4);
         let at = |t: f64| CameraPose::straight_down([0.6 + 0.8 * t, 0.4, 0.45], 0.3 + 1.5 * t);
         let subs = subs_at(&times, at);
-        let input = ExposeInput {
-            params: &p,
-            exposure_ms: 10.0,
-            subs: &subs,
-            rows: &rows,
-            lamp_pose: at(0.0),
-            overlays: &[],
-            seed: 3,
-        };
+        let input = input_of(&p, &subs, &rows, at(0.0), &[], 3);
         let src = Source::Floor(FloorSource::new(&map, 0.0));
         let all = expose_from(&g, src, &input);
         let working = expose_working_from(&g, src, &input).expect("stock sensor");
