@@ -59,8 +59,49 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.finish();
+    ideal(c);
     pixy2(c);
     eprintln!("render bench adapter: {adapter}");
+}
+
+/// The ideal pinhole's three views (`sensors.camera.model = "ideal"`): drawn by the GPU
+/// raster (`render.camera_sampling = "pinhole"`), and as `auto` draws them on this adapter
+/// (from the tiled floor on the CPU where the adapter is a CPU one, else the raster).
+fn ideal(c: &mut Criterion) {
+    let mut g = c.benchmark_group("render");
+    for sampling in ["pinhole", "auto"] {
+        let sets = [
+            "sensors.camera.model=ideal".to_string(),
+            format!("render.camera_sampling={sampling}"),
+        ];
+        let sc = Scenario::builtin("paper-fig5", &sets).expect("built-in scenario");
+        let made = AdapterPreference::from_env().and_then(|pref| Scene::new(&sc, pref));
+        let mut scene = match made {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("ideal render bench skipped: {e}");
+                return;
+            }
+        };
+        let circle = Circle::from_track(&sc.track);
+        let mut k = 0u64;
+        let from = if scene.samples_floor() {
+            "floor"
+        } else {
+            "raster"
+        };
+        // The first frame makes the floor's coarser level (or uploads the texture).
+        scene.render_views(&pose(&circle, 0.0), 0.0, 0).unwrap();
+        g.bench_function(format!("ideal_x3_{sampling}_{from}"), |b| {
+            b.iter(|| {
+                k += 1;
+                scene
+                    .render_views(&pose(&circle, k as f64 / 60.0), 0.0, k)
+                    .unwrap()
+            })
+        });
+    }
+    g.finish();
 }
 
 /// The Pixy2 camera model (the default): one frame of the three cameras of a robot driving

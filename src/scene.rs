@@ -16,6 +16,7 @@ use crate::config::{CameraParams, FaultKind, OcclusionShape, OverviewMode, Scena
 use crate::faults::{apply_pixel_effects, FaultSet, PixelEffects};
 use crate::geometry::{Circle, Pose, SensorRig};
 use crate::render::floormap::FloorMap;
+use crate::render::floorview;
 use crate::render::sensor::{
     self, CameraPose, ExposeInput, FloorSource, SensorGeometry, Source, SubExposure,
 };
@@ -299,6 +300,13 @@ pub type SharedScene = Arc<Mutex<Scene>>;
 pub const FLOOR_TEXEL_M: f64 = 0.001;
 
 /// Whether a fault of this kind is painted into the floor picture while it is active.
+/// Whether the ideal pinhole of `sc` may draw its views from the tiled floor (on a CPU
+/// adapter): `render.camera_sampling = "auto"` and no obstacle in the scene (`obstacles`, the
+/// scenario's drawn obstacles), so that nothing but the floor can be in view.
+fn ideal_samples_floor(sc: &Scenario, obstacles: &[crate::render::ObstacleDraw]) -> bool {
+    obstacles.is_empty() && sc.render.camera_sampling == crate::config::CameraSampling::Auto
+}
+
 fn paints_floor(kind: &FaultKind) -> bool {
     matches!(
         kind,
@@ -346,7 +354,8 @@ pub struct Scene {
     /// images ([`Self::set_full_frames`]).
     full_frames: bool,
     /// The floor, tiled, when the sensor models sample it directly (`render.camera_sampling
-    /// = "auto"` and nothing but the floor in view: no obstacles).
+    /// = "auto"` and nothing but the floor in view: no obstacles), or the ideal pinhole draws
+    /// its views from it (the same, on a CPU adapter).
     floor_map: Option<Arc<FloorMap>>,
 }
 
@@ -380,8 +389,20 @@ impl Scene {
             (floor, other)
         });
         // A bad floor is reported before a GPU that failed to open, as before.
-        let (spec, floor_map, faults, repaints, obstacles) = floor?;
+        let (spec, mut floor_map, faults, repaints, obstacles) = floor?;
         let ctx = ctx?;
+        // The ideal pinhole's views are drawn from the tiled floor on the CPU where the
+        // adapter's raster is itself a CPU pass (a sixth of its time: `render::floorview`);
+        // a hardware GPU keeps the raster.
+        if camera.is_pinhole()
+            && ctx.info().device_type == "Cpu"
+            && ideal_samples_floor(sc, &obstacles)
+        {
+            floor_map = Some(Arc::new(FloorMap::new(
+                &spec.image,
+                crate::render::DEFAULT_BACKGROUND_RGB,
+            )));
+        }
         // The picture is kept only when a fault will repaint the floor (the renderer takes a
         // copy to upload); otherwise the renderer takes it. Either way it is uploaded at the
         // first render that samples it: never, when the sensor models sample the floor
@@ -470,8 +491,7 @@ impl Scene {
         };
         let repaints = faults.iter().any(|(_, f)| paints_floor(&f.kind));
         let obstacles = crate::render::ObstacleDraw::of_scenario(sc);
-        // The ideal pinhole stays a GPU raster: on the software adapter too, the sampler
-        // below costs more than llvmpipe's raster of three 316 x 208 views.
+        // The ideal pinhole's map is made once the adapter is known (see `Scene::new`).
         let floor_map = (!camera.is_pinhole()
             && obstacles.is_empty()
             && sc.render.camera_sampling == crate::config::CameraSampling::Auto)
@@ -715,7 +735,10 @@ impl Scene {
         }
     }
 
-    /// True when the sensor models sample the floor directly (no pass-1 raster).
+    /// True when the sensor models sample the floor directly (no pass-1 raster), or the ideal
+    /// pinhole draws its views from the tiled floor on the CPU (on a CPU adapter, with
+    /// `render.camera_sampling = "auto"` and no obstacles; a view with a lens overlay still
+    /// takes the raster).
     pub fn samples_floor(&self) -> bool {
         self.floor_map.is_some()
     }
@@ -796,7 +819,41 @@ impl Scene {
                     c.orientation = Some(cp.rotation);
                 }
             }
-            let mut video = self.renderer.render_pixy(&cams)?;
+            let mut video = match self.floor_map.as_mut() {
+                Some(map) => {
+                    let mpt = map.metres_per_texel();
+                    let top = cams
+                        .iter()
+                        .map(|c| floorview::view_lod(c, mpt).ceil())
+                        .fold(0.0, f64::max);
+                    let need = if top > 0.0 { top as usize } else { 0 };
+                    if map.level(need.min(map.level_count() - 1)).is_none() {
+                        Arc::make_mut(map).ensure_level(need);
+                    }
+                    let bg = self.renderer.background();
+                    if map.background() != bg {
+                        Arc::make_mut(map).set_background(bg);
+                    }
+                    // Lens overlays are the raster's to draw: a view with one takes it, the
+                    // others are drawn from the floor.
+                    let plain: Vec<usize> =
+                        (0..3).filter(|&i| cams[i].overlays.is_empty()).collect();
+                    let mut out: [RgbaImage; 3] = if plain.len() < 3 {
+                        self.renderer.render_pixy(&cams)?
+                    } else {
+                        Default::default()
+                    };
+                    let sub: Vec<PixyCamera> = plain.iter().map(|&i| cams[i].clone()).collect();
+                    let mut imgs: Vec<RgbaImage> =
+                        plain.iter().map(|&i| std::mem::take(&mut out[i])).collect();
+                    floorview::draw_views(map, &sub, &mut imgs)?;
+                    for (&i, img) in plain.iter().zip(imgs) {
+                        out[i] = img;
+                    }
+                    out
+                }
+                None => self.renderer.render_pixy(&cams)?,
+            };
             for (i, img) in video.iter_mut().enumerate() {
                 let fx = self.faults.pixel_effects(i, t, frame);
                 apply_pixel_effects(img, &fx);

@@ -18,11 +18,16 @@ pub enum OverviewMode {
 pub enum CameraSampling {
     /// From the floor picture itself, through the floor homography of each sub-exposure,
     /// whenever nothing but the floor can be in a camera's view (no obstacle in the scene);
-    /// else as `pinhole`.
+    /// else as `pinhole`. The ideal pinhole (`sensors.camera.model = "ideal"`) draws its
+    /// views from the floor picture on the CPU in the same case when the graphics adapter is
+    /// a CPU one (lavapipe, llvmpipe: its raster is itself a CPU pass, and slower), within
+    /// the golden tolerance of the raster; on a hardware adapter, and for a view a lens fault
+    /// overlays, the GPU raster draws them.
     #[default]
     Auto,
     /// Always from a pass-1 pinhole raster of each view, resampled (the frames of versions
-    /// before `auto`, byte for byte).
+    /// before `auto`, byte for byte); the ideal pinhole's views always from the GPU raster
+    /// (its frames of versions before this one, byte for byte).
     Pinhole,
 }
 

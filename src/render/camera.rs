@@ -304,6 +304,20 @@ impl PixyCamera {
     }
 }
 
+/// Checks three (or any number of) cameras before they are drawn; the message names the
+/// camera (1-based).
+pub(crate) fn validate_cameras(cams: &[PixyCamera]) -> Result<(), RenderError> {
+    for (i, c) in cams.iter().enumerate() {
+        c.validate().map_err(|e| match e {
+            RenderError::InvalidInput(m) => {
+                RenderError::InvalidInput(format!("camera {}: {m}", i + 1))
+            }
+            other => other,
+        })?;
+    }
+    Ok(())
+}
+
 /// Where the overview camera is and how it looks (the scenario's `render.overview` choice,
 /// `config::OverviewMode`, is mapped onto one of these by the scene).
 #[derive(Debug, Clone, PartialEq, Serialize)]

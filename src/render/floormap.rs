@@ -208,6 +208,54 @@ impl MapLevel {
         Some(first as u8)
     }
 
+    /// [`Self::uniform_over`] told from the texels themselves where the pyramid cannot tell
+    /// (a box in mixed tiles): the value every bilinear sample whose top-left texel lies in
+    /// the box takes, when all the texels they read hold one value; `None` otherwise. Reads
+    /// up to `(x1 - x0 + 2) (y1 - y0 + 2)` texels: for small boxes.
+    pub fn uniform_texels(
+        &self,
+        ch: usize,
+        x0: usize,
+        x1: usize,
+        y0: usize,
+        y1: usize,
+    ) -> Option<u8> {
+        let tiles = &self.channels[ch];
+        let mut value: Option<u8> = None;
+        for ty in y0 / TILE..=y1 / TILE {
+            let (ly0, ly1) = (
+                y0.max(ty * TILE) - ty * TILE,
+                y1.min(ty * TILE + TILE - 1) - ty * TILE,
+            );
+            for tx in x0 / TILE..=x1 / TILE {
+                let e = *tiles.entries.get(ty * self.tiles[0] + tx)?;
+                if e & UNIFORM != 0 {
+                    let v = e as u8;
+                    if value.is_some_and(|w| w != v) {
+                        return None;
+                    }
+                    value = Some(v);
+                    continue;
+                }
+                let (lx0, lx1) = (
+                    x0.max(tx * TILE) - tx * TILE,
+                    x1.min(tx * TILE + TILE - 1) - tx * TILE,
+                );
+                // The samples with top-left texels (lx0..=lx1, ly0..=ly1) of the tile read its
+                // stored texels up to one further right and down (the apron).
+                let base = e as usize;
+                let v = *value.get_or_insert(tiles.data[base + ly0 * SIDE + lx0]);
+                for ly in ly0..=ly1 + 1 {
+                    let row = &tiles.data[base + ly * SIDE + lx0..=base + ly * SIDE + lx1 + 1];
+                    if row.iter().any(|&t| t != v) {
+                        return None;
+                    }
+                }
+            }
+        }
+        value
+    }
+
     /// Size, texels (columns, rows).
     #[inline(always)]
     pub fn size(&self) -> [usize; 2] {
@@ -485,6 +533,46 @@ mod tests {
             // Alpha varies (the map does not keep it): a tile is uniform by its colour.
             image::Rgba([v, v / 2 + 1, 255 - v, ((x * 31 + y * 17) % 256) as u8])
         })
+    }
+
+    #[test]
+    fn uniform_texels_agrees_with_reading_every_texel() {
+        let img = picture(100, 70);
+        let level = MapLevel::new(&img);
+        let (w, h) = (100usize, 70usize);
+        let mut told = [0usize; 2];
+        for (x0, y0) in [
+            (0, 0),
+            (3, 9),
+            (14, 14),
+            (15, 31),
+            (40, 2),
+            (60, 50),
+            (97, 66),
+            (99, 69),
+        ] {
+            for (dx, dy) in [(0, 0), (1, 0), (3, 2), (6, 6), (17, 4), (2, 20)] {
+                let (x1, y1) = ((x0 + dx).min(w - 1), (y0 + dy).min(h - 1));
+                for c in 0..3 {
+                    // The texels the bilinear samples with these top-left texels read.
+                    let mut vals = Vec::new();
+                    for y in y0..=(y1 + 1).min(h - 1) {
+                        for x in x0..=(x1 + 1).min(w - 1) {
+                            vals.push(img.get_pixel(x as u32, y as u32).0[c]);
+                        }
+                    }
+                    let want = vals.iter().all(|&v| v == vals[0]).then_some(vals[0]);
+                    let got = level.uniform_texels(c, x0, x1, y0, y1);
+                    assert_eq!(got, want, "box ({x0}..={x1}, {y0}..={y1}) channel {c}");
+                    told[usize::from(got.is_some())] += 1;
+                    // The pyramid never tells a value the texels do not hold.
+                    if let Some(v) = level.uniform_over(c, x0, x1, y0, y1) {
+                        assert_eq!(Some(v), want);
+                    }
+                }
+            }
+        }
+        assert!(told[0] > 0 && told[1] > 0, "both outcomes seen: {told:?}");
     }
 
     #[test]

@@ -7,6 +7,8 @@
 //! - [`Renderer::render_pixy`]: three [`PixyCamera`] views in one submission, one readback.
 //! - [`Renderer::render_overview`]: floor, line and robot body for videos.
 //! - [`golden`]: golden-frame comparison for tests and the CLI.
+//! - [`floorview`]: the ideal pinhole's views drawn on the CPU from the tiled floor, for
+//!   software adapters (whose raster is itself a CPU pass).
 //! - [`sensor`]: the Pixy2's optics and sensor (distortion, light, noise, motion blur,
 //!   rolling shutter) sampled into the raw Bayer frame, on top of a pinhole pass.
 //!
@@ -27,6 +29,7 @@ mod camera;
 mod context;
 mod floor;
 pub mod floormap;
+pub mod floorview;
 pub mod golden;
 mod obstacles;
 mod readback;

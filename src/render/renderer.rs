@@ -1157,14 +1157,7 @@ impl Renderer {
         cams: &[PixyCamera; 3],
         out: &mut [RgbaImage; 3],
     ) -> Result<(), RenderError> {
-        for (i, c) in cams.iter().enumerate() {
-            c.validate().map_err(|e| match e {
-                RenderError::InvalidInput(m) => {
-                    RenderError::InvalidInput(format!("camera {}: {m}", i + 1))
-                }
-                other => other,
-            })?;
-        }
+        super::camera::validate_cameras(cams)?;
         let sizes = sizes_of(cams);
         let device = self.ctx.device.clone();
         let result = scoped(&device, "rendering the Pixy2 views", || {

@@ -511,8 +511,8 @@ struct Exposer<'a> {
     noisy: bool,
 }
 
-/// The floor levels one exposure samples.
-struct FloorTaps<'a> {
+/// The floor levels one exposure (or one ideal view, [`super::floorview`]) samples.
+pub(super) struct FloorTaps<'a> {
     level: &'a MapLevel,
     /// Level size, texels, as f32 (the floor quad is [0, w] x [0, h] in texel coordinates).
     size: [f32; 2],
@@ -527,7 +527,7 @@ struct FloorTaps<'a> {
 
 impl<'a> FloorTaps<'a> {
     /// The taps of a floor source (its levels must be made).
-    fn new(f: FloorSource<'a>) -> Self {
+    pub(super) fn new(f: FloorSource<'a>) -> Self {
         let level = f
             .map
             .level(f.level)
@@ -634,7 +634,7 @@ impl<'a> FloorTaps<'a> {
     /// `by` (texel coordinates of the level, inside the floor) read, at the level and at the
     /// next one when blended, when the pyramid can tell.
     #[inline(always)]
-    fn uniform_box(&self, ch: usize, bx: [f32; 2], by: [f32; 2]) -> Option<u8> {
+    pub(super) fn uniform_box(&self, ch: usize, bx: [f32; 2], by: [f32; 2]) -> Option<u8> {
         let [xmax, ymax] = self.lim;
         // Texel indices of the samples' top-left texels, as `bilinear` takes them.
         let ix = |u: f32, lim: f32| (u - 0.5).clamp(0.0, lim) as usize;
@@ -660,6 +660,75 @@ impl<'a> FloorTaps<'a> {
         Some(v)
     }
 
+    /// The sample of channel `ch` at texel coordinates (`u`, `v`) of the level (inside the
+    /// floor; `data` is the level's [`MapLevel::data`] of `ch`): its bilinear sample, blended
+    /// with the next level's by the level-of-detail fraction when there is one, as the GPU's
+    /// trilinear filter does (values 0..255, unrounded).
+    #[inline(always)]
+    pub(super) fn trilinear(&self, ch: usize, data: &[u8], u: f32, v: f32) -> f32 {
+        let [xmax, ymax] = self.lim;
+        let mut s = bilinear(self.level, data, ch, u, v, xmax, ymax);
+        if let Some((next, scale, lim, blend)) = self.next {
+            let c = bilinear(
+                next,
+                next.data(ch),
+                ch,
+                u * scale[0],
+                v * scale[1],
+                lim[0],
+                lim[1],
+            );
+            s += (c - s) * blend;
+        }
+        s
+    }
+
+    /// [`Self::uniform_box`] told from the texels where the pyramid cannot tell
+    /// ([`MapLevel::uniform_texels`]): for small boxes.
+    #[inline(always)]
+    pub(super) fn uniform_box_texels(&self, ch: usize, bx: [f32; 2], by: [f32; 2]) -> Option<u8> {
+        let [xmax, ymax] = self.lim;
+        let ix = |u: f32, lim: f32| (u - 0.5).clamp(0.0, lim) as usize;
+        let v = self.level.uniform_texels(
+            ch,
+            ix(bx[0], xmax),
+            ix(bx[1], xmax),
+            ix(by[0], ymax),
+            ix(by[1], ymax),
+        )?;
+        if let Some((next, scale, lim, _)) = self.next {
+            let other = next.uniform_texels(
+                ch,
+                ix(bx[0] * scale[0], lim[0]),
+                ix(bx[1] * scale[0], lim[0]),
+                ix(by[0] * scale[1], lim[1]),
+                ix(by[1] * scale[1], lim[1]),
+            );
+            if other != Some(v) {
+                return None;
+            }
+        }
+        Some(v)
+    }
+
+    /// The level's texel data of channel `ch` (see [`Self::trilinear`]).
+    #[inline(always)]
+    pub(super) fn data(&self, ch: usize) -> &'a [u8] {
+        self.level.data(ch)
+    }
+
+    /// Level size, texels, as f32: the floor is [0, w] x [0, h] in texel coordinates.
+    #[inline(always)]
+    pub(super) fn size(&self) -> [f32; 2] {
+        self.size
+    }
+
+    /// The colour beyond the floor's edge (values 0..255).
+    #[inline(always)]
+    pub(super) fn background(&self) -> [f32; 3] {
+        self.background
+    }
+
     /// [`Self::accumulate`] batch by batch.
     #[inline(always)]
     fn accumulate_batches(&self, ch: usize, rays: &[[f32; 2]], hs: &[[f32; 9]], acc: &mut [f32]) {
@@ -670,7 +739,6 @@ impl<'a> FloorTaps<'a> {
         let data = f.level.data(ch);
         let bg = f.background[ch];
         let [w, h] = f.size;
-        let [xmax, ymax] = f.lim;
         let nsub = hs.len() as f32;
         // Sample positions of a batch, per sub-exposure (kept for pass 2 when there are at
         // most MAX_SUBEXPOSURES; pass 2 reads only what pass 1 wrote).
@@ -736,23 +804,11 @@ impl<'a> FloorTaps<'a> {
                         let v = (m[3] * rx + m[4] * ry + m[5]) / qz;
                         (u, v, qz < 0.0 && u >= 0.0 && u <= w && v >= 0.0 && v <= h)
                     };
-                    let mut s = bg;
-                    if inside {
-                        s = bilinear(f.level, data, ch, u, v, xmax, ymax);
-                        if let Some((next, scale, lim, blend)) = f.next {
-                            let c = bilinear(
-                                next,
-                                next.data(ch),
-                                ch,
-                                u * scale[0],
-                                v * scale[1],
-                                lim[0],
-                                lim[1],
-                            );
-                            s += (c - s) * blend;
-                        }
-                    }
-                    accs[j] += s;
+                    accs[j] += if inside {
+                        f.trilinear(ch, data, u, v)
+                    } else {
+                        bg
+                    };
                 }
             }
         }

@@ -147,7 +147,160 @@ fn obstacles_keep_the_pinhole_pass() {
     )
     .unwrap_or_else(|e| panic!("{e}"));
     assert!(!open(&sc).samples_floor());
-    assert!(!open(&scenario(&["sensors.camera.model=ideal"])).samples_floor());
+    let ideal = Scenario::parse(
+        &text,
+        "obstacle.toml",
+        &["sensors.camera.model=ideal".into()],
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert!(!open(&ideal).samples_floor());
+    // Without obstacles the ideal pinhole draws from the floor where the adapter is a CPU.
+    let plain = open(&scenario(&["sensors.camera.model=ideal"]));
+    assert_eq!(plain.samples_floor(), plain.adapter().device_type == "Cpu");
+    assert!(!open(&scenario(&[
+        "sensors.camera.model=ideal",
+        "render.camera_sampling=pinhole"
+    ]))
+    .samples_floor());
+}
+
+/// Pixels of two RGBA views differing in some channel by more than the golden threshold (4),
+/// the largest channel difference and the mean channel difference.
+fn rgba_diff(a: &image::RgbaImage, b: &image::RgbaImage) -> (usize, u8, f64) {
+    assert_eq!(a.dimensions(), b.dimensions());
+    let (mut beyond, mut max, mut sum) = (0usize, 0u8, 0u64);
+    for (p, q) in a.pixels().zip(b.pixels()) {
+        let d =
+            p.0.iter()
+                .zip(q.0)
+                .map(|(x, y)| x.abs_diff(y))
+                .max()
+                .unwrap_or(0);
+        beyond += usize::from(d > 4);
+        max = max.max(d);
+        sum +=
+            p.0.iter()
+                .zip(q.0)
+                .map(|(x, y)| u64::from(x.abs_diff(y)))
+                .sum::<u64>();
+    }
+    (beyond, max, sum as f64 / (4 * a.len() / 4) as f64)
+}
+
+/// The ideal pinhole's views drawn from the floor on the CPU (`auto` on a CPU adapter)
+/// against the GPU raster (`pinhole`): on the golden set-up's poses (and a tilted chassis)
+/// within the golden tolerance, and over 4 s of paper-fig5 (240 frames, the three cameras)
+/// within it in every frame, with the line program's main vector equal in at least 99 % of
+/// the camera frames.
+#[test]
+fn ideal_views_from_the_floor_agree_with_the_raster() {
+    let mut a = open(&golden_scenario_with(&[]));
+    let mut b = open(&golden_scenario_with(&["render.camera_sampling=pinhole"]));
+    if !a.samples_floor() {
+        // A hardware adapter: `auto` is the raster itself.
+        eprintln!("ideal views: {} keeps the raster", a.adapter());
+        assert_ne!(a.adapter().device_type, "Cpu");
+        return;
+    }
+    assert!(!b.samples_floor());
+    let limit = |img: &image::RgbaImage| (0.002 * f64::from(img.width() * img.height())) as usize;
+    let tilted = {
+        let flat = flat_chassis(&on_circle_pose());
+        let tilt = nalgebra::UnitQuaternion::from_euler_angles(0.02, -0.015, 0.0);
+        Isometry3::from_parts(flat.translation, flat.rotation * tilt)
+    };
+    let mut views = Vec::new();
+    for pose in [
+        start_pose(),
+        on_circle_pose(),
+        rotated_pose(),
+        left_5cm_pose(),
+    ] {
+        views.push((
+            a.render_views(&pose, 0.0, 0).unwrap(),
+            b.render_views(&pose, 0.0, 0).unwrap(),
+        ));
+    }
+    views.push((
+        a.render_frame(&|_| tilted, 0.0, 0).unwrap().video,
+        b.render_frame(&|_| tilted, 0.0, 0).unwrap().video,
+    ));
+    for (k, (va, vb)) in views.iter().enumerate() {
+        for i in 0..3 {
+            let (beyond, max, mean) = rgba_diff(&va[i], &vb[i]);
+            eprintln!(
+                "ideal pose {k} camera {}: max {max}/255, mean {mean:.4}, {beyond} px beyond 4",
+                i + 1
+            );
+            assert!(
+                beyond <= limit(&va[i]),
+                "pose {k} camera {}: {beyond} px beyond 4",
+                i + 1
+            );
+        }
+    }
+
+    let sc = scenario(&["sensors.camera.model=ideal"]);
+    let mut a = open(&sc);
+    let mut b = open(&scenario(&[
+        "sensors.camera.model=ideal",
+        "render.camera_sampling=pinhole",
+    ]));
+    assert!(a.samples_floor() && !b.samples_floor());
+    let c = Circle::from_track(&sc.track);
+    let motion = circling(c, 1.0, -1.0, 0.01);
+    let new = || -> Vec<Extractor> {
+        (0..3)
+            .map(|_| Extractor::new(sc.sensors.pixy.clone()))
+            .collect()
+    };
+    let (mut ex_a, mut ex_b) = (new(), new());
+    let (mut worst, mut mean_sum, mut beyond_max) = (0u8, 0.0, 0usize);
+    let (mut same, mut total, mut seen) = (0usize, 0usize, 0usize);
+    let frames = 240u64;
+    for k in 1..=frames {
+        let t = k as f64 / 60.0;
+        let fa = a.render_frame(&motion, t, k).unwrap().video;
+        let fb = b.render_frame(&motion, t, k).unwrap().video;
+        for i in 0..3 {
+            let (beyond, max, mean) = rgba_diff(&fa[i], &fb[i]);
+            worst = worst.max(max);
+            mean_sum += mean;
+            beyond_max = beyond_max.max(beyond);
+            assert!(
+                beyond <= limit(&fa[i]),
+                "frame {k} camera {}: {beyond} px beyond 4",
+                i + 1
+            );
+            let ms = (t * 1000.0).round() as u32;
+            let img = |v: &image::RgbaImage| {
+                WorkingImage::from_rgba(v.width(), v.height(), v.as_raw()).unwrap()
+            };
+            let va = ex_a[i].process(&img(&fa[i]), ms).main;
+            let vb = ex_b[i].process(&img(&fb[i]), ms).main;
+            total += 1;
+            seen += usize::from(va.is_some());
+            same += usize::from(va == vb);
+        }
+    }
+    let n = (3 * frames) as f64;
+    let agree = same as f64 / total as f64;
+    eprintln!(
+        "ideal floor vs raster over {frames} frames x 3 cameras: max diff {worst}/255, mean {:.4}, \
+         at most {beyond_max} px of a view beyond 4; main vectors equal in {same} of {total} \
+         ({:.2} %), {seen} with a line",
+        mean_sum / n,
+        100.0 * agree
+    );
+    assert!(
+        seen as f64 > 0.9 * n,
+        "the line is in view: {seen} of {total}"
+    );
+    assert!(
+        agree >= 0.99,
+        "main vectors equal in {:.2} %",
+        100.0 * agree
+    );
 }
 
 /// A floor fault that paints the floor reaches the floor source: the line gap's frames match

@@ -317,8 +317,10 @@ fn the_pixy2_views_draw_obstacles_in_3d() {
     // A red 10 x 10 cm box, 20 cm tall, right under camera 2 of the robot at its start: the
     // camera sees its top face 0.25 m below the lens, so it spans 0.45 / 0.25 = 1.8 times the
     // pixels its footprint painted on the floor would. Without obstacles the views are the
-    // earlier frames (the goldens check that).
-    let base = crate::render_common::golden_scenario_with(&[]);
+    // earlier frames (the goldens check that). Both scenes take the GPU raster (a CPU adapter
+    // would draw the views without obstacles from the floor on the CPU, within tolerance but
+    // not byte for byte), so the views that do not see the box are compared exactly.
+    let base = crate::render_common::golden_scenario_with(&["render.camera_sampling=pinhole"]);
     let pose = pixytrack::geometry::Pose::start_of(&base);
     let rig = pixytrack::geometry::SensorRig::of(&base);
     let lens = rig.lens_in_world(1, &pose);
