@@ -20,7 +20,9 @@ pub mod path;
 /// Wraps an angle to (-pi, pi], rad.
 pub fn wrap_angle(a: f64) -> f64 {
     let two_pi = std::f64::consts::TAU;
-    let mut x = a % two_pi;
+    // `a % 2 pi` is exact, so for |a| < 2 pi it is `a` itself: the remainder (a call into
+    // the maths library) is needed only for larger angles. Same bits either way.
+    let mut x = if a.abs() < two_pi { a } else { a % two_pi };
     if x <= -std::f64::consts::PI {
         x += two_pi;
     } else if x > std::f64::consts::PI {
@@ -253,6 +255,40 @@ mod tests {
         assert!((wrap_angle(-PI) - PI).abs() < 1e-15);
         assert!((wrap_angle(3.0 * PI / 2.0) + PI / 2.0).abs() < 1e-12);
         assert!((wrap_angle(0.1 + 4.0 * PI) - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn wrap_skips_the_remainder_to_the_bit() {
+        use std::f64::consts::{PI, TAU};
+        // The remainder taken always, as the wrap was first written.
+        let plain = |a: f64| {
+            let mut x = a % TAU;
+            if x <= -PI {
+                x += TAU;
+            } else if x > PI {
+                x -= TAU;
+            }
+            x
+        };
+        let mut cases = vec![
+            0.0,
+            -0.0,
+            PI,
+            -PI,
+            TAU,
+            -TAU,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            f64::MIN_POSITIVE,
+        ];
+        for a in [PI, TAU, 3.0 * PI] {
+            cases.extend([a.next_up(), a.next_down(), -a.next_up(), -a.next_down()]);
+        }
+        cases.extend((-2000..=2000).map(|k| k as f64 * 0.00731 * PI));
+        for a in cases {
+            assert_eq!(wrap_angle(a).to_bits(), plain(a).to_bits(), "{a}");
+        }
     }
 
     #[test]
