@@ -7,7 +7,7 @@
 
 use serde::Serialize;
 
-use crate::geometry::{wrap_angle, Pose, SensorRig};
+use crate::geometry::{wrap_angle, Pose, SensorRig, Transform2};
 
 /// A line segment seen by one sensor, in its frame {Ci}, m: tail A (the end lower in the
 /// image), head B and centre C (the midpoint of A and B, as the Pixy2 reports it).
@@ -183,7 +183,19 @@ pub fn e3_from_center(center_r: [f64; 2]) -> f64 {
 /// Ground-truth errors of a pose relative to the circle (what `truth` sensing reports):
 /// the centre in {R} gives e1, e2; e3 = tangent at the nearest point - theta, wrapped.
 pub fn true_errors(pose: &Pose, center_g: [f64; 2], r: f64) -> ([f64; 3], [f64; 2]) {
-    let c = pose.point_in_robot(center_g);
+    true_errors_with(pose, &pose.world_from_robot(), center_g, r)
+}
+
+/// [`true_errors`] with the pose's transform {R} -> {G} (`pose.world_from_robot()`) made
+/// by the caller, who then computes its sine and cosine once for several uses of the same
+/// pose; the same operations in the same order, so the same bits.
+pub fn true_errors_with(
+    pose: &Pose,
+    world_from_robot: &Transform2,
+    center_g: [f64; 2],
+    r: f64,
+) -> ([f64; 3], [f64; 2]) {
+    let c = world_from_robot.apply_inverse(center_g);
     let dx = pose.x - center_g[0];
     let dy = pose.y - center_g[1];
     let phi = if dx == 0.0 && dy == 0.0 {
@@ -205,9 +217,20 @@ pub fn true_errors_on_route(
     n: &crate::geometry::path::Nearest,
     r: f64,
 ) -> ([f64; 3], [f64; 2]) {
+    true_errors_on_route_with(pose, &pose.world_from_robot(), n, r)
+}
+
+/// [`true_errors_on_route`] with the pose's transform {R} -> {G} made by the caller (see
+/// [`true_errors_with`]).
+pub fn true_errors_on_route_with(
+    pose: &Pose,
+    world_from_robot: &Transform2,
+    n: &crate::geometry::path::Nearest,
+    r: f64,
+) -> ([f64; 3], [f64; 2]) {
     let (s, c) = n.heading.sin_cos();
     let center_g = [n.point[0] - r * s, n.point[1] + r * c];
-    let center_r = pose.point_in_robot(center_g);
+    let center_r = world_from_robot.apply_inverse(center_g);
     let e3 = wrap_angle(n.heading - pose.theta);
     (tracking_errors(center_r, r, e3), center_r)
 }

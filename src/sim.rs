@@ -13,7 +13,7 @@ use crate::control::{
     limit_wheels, ControlInput, Controller, ControllerEnv, ControllerError, ControllerFailure,
     WheelCommand,
 };
-use crate::estimate::{true_errors, true_errors_on_route};
+use crate::estimate::{true_errors_on_route_with, true_errors_with};
 use crate::geometry::path::{Route, RouteTracker};
 use crate::geometry::{wrap_angle, Pose};
 use crate::output::log::LogRow;
@@ -562,15 +562,17 @@ impl Simulation {
             Some(n) => n,
             None => self.tracker.update(&self.route, [pose.x, pose.y]),
         };
+        // One transform of the pose (one sine and cosine) for the true errors and O_cam.
+        let tf = pose.world_from_robot();
         let (e_true, _) = match self.sc.track.shape {
             crate::config::TrackShape::Circle => {
-                true_errors(&pose, self.sc.track.center, self.sc.track.radius)
+                true_errors_with(&pose, &tf, self.sc.track.center, self.sc.track.radius)
             }
             crate::config::TrackShape::Path => {
-                true_errors_on_route(&pose, &near, self.sc.track.radius)
+                true_errors_on_route_with(&pose, &tf, &near, self.sc.track.radius)
             }
         };
-        let ocam = pose.point_in_world([0.0, self.sc.track.radius]);
+        let ocam = tf.apply([0.0, self.sc.track.radius]);
         LogRow {
             t: self.time(),
             x: pose.x,

@@ -18,7 +18,7 @@ use crate::config::Scenario;
 use crate::estimate::{Estimator, Segment};
 use crate::faults::FaultSet;
 use crate::geometry::path::{Route, TRACK_WINDOW};
-use crate::geometry::{Pose, SensorRig};
+use crate::geometry::{Pose, SensorRig, Transform2};
 use crate::plant::PlantState;
 use crate::vision::{Features, Vector};
 
@@ -60,6 +60,17 @@ impl GeometricSensing {
 
     /// The segments the three sensors see at a pose.
     pub fn segments(&self, pose: &Pose) -> [Option<Segment>; 3] {
+        self.segments_with(pose, &pose.world_from_robot())
+    }
+
+    /// [`Self::segments`] with the pose's transform {R} -> {G} (`pose.world_from_robot()`)
+    /// made by the caller, who then computes its sine and cosine once for several uses of the
+    /// same pose; the same segments, to the bit.
+    pub fn segments_with(
+        &self,
+        pose: &Pose,
+        world_from_robot: &Transform2,
+    ) -> [Option<Segment>; 3] {
         if let Some((route, hint)) = &self.route {
             let p = [pose.x, pose.y];
             let n = match hint.get() {
@@ -68,10 +79,10 @@ impl GeometricSensing {
             };
             hint.set(Some(n.s));
             return std::array::from_fn(|i| {
-                visible_route_segment(route, n.s, pose, &self.rig, i, self.min_len)
+                route_segment_seen(route, n.s, world_from_robot, &self.rig, i, self.min_len)
             });
         }
-        let c_r = pose.point_in_robot(self.center);
+        let c_r = world_from_robot.apply_inverse(self.center);
         std::array::from_fn(|i| {
             let c = self.rig.sensor_from_robot(i, c_r);
             visible_segment(c, self.radius, self.rig.footprint, self.min_len)
@@ -155,8 +166,22 @@ pub fn visible_route_segment(
     i: usize,
     min_len: f64,
 ) -> Option<Segment> {
+    route_segment_seen(route, s, &pose.world_from_robot(), rig, i, min_len)
+}
+
+/// [`visible_route_segment`] from the pose's transform {R} -> {G}: its sine and cosine are
+/// computed once, not once for each of the samples and bisection steps (same bits).
+fn route_segment_seen(
+    route: &Route,
+    s: f64,
+    world_from_robot: &Transform2,
+    rig: &SensorRig,
+    i: usize,
+    min_len: f64,
+) -> Option<Segment> {
     let [w, l] = rig.footprint;
-    let to_sensor = |u: f64| rig.sensor_from_robot(i, pose.point_in_robot(route.at(u).0));
+    let to_sensor =
+        |u: f64| rig.sensor_from_robot(i, world_from_robot.apply_inverse(route.at(u).0));
     let inside = |c: [f64; 2]| c[0] >= 0.0 && c[0] <= w && c[1] >= 0.0 && c[1] <= l;
     let (lo, hi) = if route.closed() {
         let half = PATH_VIEW_WINDOW.min(0.5 * route.length());

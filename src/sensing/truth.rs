@@ -2,7 +2,7 @@
 
 use super::{GeometricSensing, Reading, Sensing, SensingError};
 use crate::config::Scenario;
-use crate::estimate::{true_errors, true_errors_on_route, Estimate, EstimateMode};
+use crate::estimate::{true_errors_on_route_with, true_errors_with, Estimate, EstimateMode};
 use crate::geometry::path::{Route, RouteTracker};
 use crate::plant::PlantState;
 
@@ -41,14 +41,16 @@ impl Sensing for TruthSensing {
         state: &PlantState,
         _chassis_at: &dyn Fn(f64) -> nalgebra::Isometry3<f64>,
     ) -> Result<Reading, SensingError> {
+        // One transform of the pose (one sine and cosine) for the errors and the segments.
+        let tf = state.pose.world_from_robot();
         let (e, c) = match &mut self.route {
-            None => true_errors(&state.pose, self.center, self.radius),
+            None => true_errors_with(&state.pose, &tf, self.center, self.radius),
             Some((route, tracker)) => {
                 let n = tracker.update(route, [state.pose.x, state.pose.y]);
-                true_errors_on_route(&state.pose, &n, self.radius)
+                true_errors_on_route_with(&state.pose, &tf, &n, self.radius)
             }
         };
-        let segments = self.ideal.segments(&state.pose);
+        let segments = self.ideal.segments_with(&state.pose, &tf);
         let sensors_valid = segments
             .iter()
             .enumerate()
