@@ -10,6 +10,7 @@
 //! rate would.
 
 pub use super::arc::unicycle_arc;
+use super::arc::unicycle_arc_from;
 use super::history::{flat, Arcs, Hold};
 use super::sensors::{wheel_radii, Encoders, Gyro};
 use super::{history_len, Odometry, Plant, PlantError, PlantState};
@@ -32,6 +33,9 @@ pub struct KinematicPlant {
     state: PlantState,
     /// The recent holds, for [`Plant::chassis_at`].
     arcs: Arcs,
+    /// Sine and cosine of the heading of `state.pose`, when the last step computed them
+    /// (handed to the next step, which needs them).
+    heading_trig: Option<(f64, f64)>,
 }
 
 impl KinematicPlant {
@@ -61,6 +65,7 @@ impl KinematicPlant {
             },
             // Every hold is at least one step long.
             arcs: Arcs::new(history_len(sc.plant.dt), pose),
+            heading_trig: None,
         }
     }
 }
@@ -91,12 +96,13 @@ impl Plant for KinematicPlant {
                 (rr * wr - rl * wl) / (2.0 * self.b),
             )
         };
-        let pose = unicycle_arc(self.state.pose, v, w, dt);
+        let (pose, trig) = unicycle_arc_from(self.state.pose, self.heading_trig, v, w, dt);
         if !(pose.x.is_finite() && pose.y.is_finite() && pose.theta.is_finite()) {
             return Err(PlantError::Diverged {
                 t: self.state.t + dt,
             });
         }
+        self.heading_trig = trig;
         self.wheel_angle[0] += wr * dt;
         self.wheel_angle[1] += wl * dt;
         let enc = [
