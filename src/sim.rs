@@ -473,12 +473,14 @@ impl Simulation {
     /// the tick's log row; `start` is when the sensing of this step ended, if it sensed.
     fn control(&mut self, start: Option<Instant>, wheels: Option<[f64; 2]>) -> LogRow {
         let t0 = start.unwrap_or_else(Instant::now);
-        let reading = self
+        // The reading is read where it lies in the queue, not copied out of it: the controller
+        // sees it by reference, and the row copies the parts it logs.
+        let e = self
             .queue
             .front()
-            .cloned()
-            .expect("a reading precedes control");
-        let e = reading.estimate.e;
+            .expect("a reading precedes control")
+            .estimate
+            .e;
         let (r, b) = (self.sc.robot.wheel_radius, self.sc.robot.half_track);
         // (v, w) of limited wheel speeds: eq (11) inverted.
         let body = |cmd: &WheelCommand| {
@@ -490,6 +492,7 @@ impl Simulation {
         let ticked = match wheels {
             Some(_) => Ok(None),
             None => {
+                let reading = self.queue.front().expect("a reading precedes control");
                 let st = self.plant.state();
                 let input = ControlInput {
                     t: self.time(),
@@ -573,6 +576,7 @@ impl Simulation {
             }
         };
         let ocam = tf.apply([0.0, self.sc.track.radius]);
+        let reading = self.queue.front().expect("a reading precedes control");
         LogRow {
             t: self.time(),
             x: pose.x,
