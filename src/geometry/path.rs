@@ -943,19 +943,22 @@ impl Route {
         let end = |i: usize| self.starts[i] + self.pieces[i].length();
         // Piece i is in the window of hint h when h - end(i) <= window (true from some
         // index on, as ends grow) and starts[i] - h <= window (true up to some index).
-        let mut ranges: Vec<(usize, usize)> = hints
-            .iter()
-            .map(|&h| {
-                let lo = partition(n, |i| h - end(i) > window);
-                let hi = partition(n, |i| self.starts[i] - h <= window);
-                (lo, hi.max(lo))
-            })
-            .filter(|(lo, hi)| lo < hi)
-            .collect();
+        // At most three ranges: kept on the stack (this runs at every control tick).
+        let mut ranges = [(0usize, 0usize); 3];
+        let mut k = 0;
+        for &h in hints {
+            let lo = partition(n, |i| h - end(i) > window);
+            let hi = partition(n, |i| self.starts[i] - h <= window);
+            if lo < hi {
+                ranges[k] = (lo, hi);
+                k += 1;
+            }
+        }
+        let ranges = &mut ranges[..k];
         ranges.sort_unstable();
         let mut best: Option<(usize, PieceNearest)> = None;
         let mut next = 0;
-        for (lo, hi) in ranges {
+        for &mut (lo, hi) in ranges {
             for i in lo.max(next)..hi {
                 let q = self.pieces[i].nearest(p);
                 if best.is_none_or(|(_, b)| q.distance < b.distance) {
@@ -972,6 +975,7 @@ impl Route {
 }
 
 /// The first index in `0..n` at which `pred` is false, `pred` being true on a prefix.
+#[inline]
 fn partition(n: usize, pred: impl Fn(usize) -> bool) -> usize {
     let (mut lo, mut hi) = (0, n);
     while lo < hi {
