@@ -52,6 +52,18 @@ impl Transform2 {
         }
     }
 
+    /// The transform that rotates by the angle whose sine and cosine are `sin_cos` and then
+    /// translates by `translation` (m): [`Self::new`] for a caller that has `angle.sin_cos()`
+    /// already (the same transform, to the bit, when they are that angle's).
+    pub fn from_sin_cos(translation: [f64; 2], sin_cos: (f64, f64)) -> Self {
+        let (sin, cos) = sin_cos;
+        Self {
+            translation,
+            sin,
+            cos,
+        }
+    }
+
     /// The image of point `p`, m.
     pub fn apply(&self, p: [f64; 2]) -> [f64; 2] {
         let (s, c) = (self.sin, self.cos);

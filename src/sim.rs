@@ -442,7 +442,9 @@ impl Simulation {
         let plant = self.plant.as_ref();
         let reading = self
             .sensing
-            .sense(t, plant.state(), &|s| plant.chassis_at(s))?;
+            .sense_at(t, plant.state(), &plant.world_from_robot(), &|s| {
+                plant.chassis_at(s)
+            })?;
         let end = Instant::now();
         self.times.sensing += (end - t0).as_secs_f64();
         if self.sense_k == 0 && self.sc.sensors.model != crate::config::SensorModel::Truth {
@@ -565,8 +567,9 @@ impl Simulation {
             Some(n) => n,
             None => self.tracker.update(&self.route, [pose.x, pose.y]),
         };
-        // One transform of the pose (one sine and cosine) for the true errors and O_cam.
-        let tf = pose.world_from_robot();
+        // One transform of the pose for the true errors and O_cam (the plant's: with its
+        // heading's sine and cosine, when it has them).
+        let tf = self.plant.world_from_robot();
         let (e_true, _) = match self.sc.track.shape {
             crate::config::TrackShape::Circle => {
                 true_errors_with(&pose, &tf, self.sc.track.center, self.sc.track.radius)

@@ -15,7 +15,7 @@ use super::history::{flat, Arcs, Hold};
 use super::sensors::{wheel_radii, Encoders, Gyro};
 use super::{history_len, Odometry, Plant, PlantError, PlantState};
 use crate::config::Scenario;
-use crate::geometry::Pose;
+use crate::geometry::{Pose, Transform2};
 
 /// Eq (10) integrated exactly with wheels that follow their targets instantly.
 #[derive(Debug, Clone)]
@@ -33,9 +33,9 @@ pub struct KinematicPlant {
     state: PlantState,
     /// The recent holds, for [`Plant::chassis_at`].
     arcs: Arcs,
-    /// Sine and cosine of the heading of `state.pose`, when the last step computed them
-    /// (handed to the next step, which needs them).
-    heading_trig: Option<(f64, f64)>,
+    /// Sine and cosine of the heading of `state.pose` (`state.pose.theta.sin_cos()`): for
+    /// the next step's arc, and for [`Plant::world_from_robot`].
+    heading_trig: (f64, f64),
 }
 
 impl KinematicPlant {
@@ -65,7 +65,7 @@ impl KinematicPlant {
             },
             // Every hold is at least one step long.
             arcs: Arcs::new(history_len(sc.plant.dt), pose),
-            heading_trig: None,
+            heading_trig: pose.theta.sin_cos(),
         }
     }
 }
@@ -96,13 +96,15 @@ impl Plant for KinematicPlant {
                 (rr * wr - rl * wl) / (2.0 * self.b),
             )
         };
-        let (pose, trig) = unicycle_arc_from(self.state.pose, self.heading_trig, v, w, dt);
+        let (pose, trig) = unicycle_arc_from(self.state.pose, Some(self.heading_trig), v, w, dt);
         if !(pose.x.is_finite() && pose.y.is_finite() && pose.theta.is_finite()) {
             return Err(PlantError::Diverged {
                 t: self.state.t + dt,
             });
         }
-        self.heading_trig = trig;
+        // Computed here where the arc did not (a straight step, or a wrapped heading): the
+        // tick's sensing and control map points of this pose.
+        self.heading_trig = trig.unwrap_or_else(|| pose.theta.sin_cos());
         self.wheel_angle[0] += wr * dt;
         self.wheel_angle[1] += wl * dt;
         let enc = [
@@ -144,6 +146,11 @@ impl Plant for KinematicPlant {
         &self.state
     }
 
+    fn world_from_robot(&self) -> Transform2 {
+        let p = &self.state.pose;
+        Transform2::from_sin_cos([p.x, p.y], self.heading_trig)
+    }
+
     /// Exact: the arc the hold containing `t` integrated, evaluated at `t`.
     fn chassis_at(&self, t: f64) -> nalgebra::Isometry3<f64> {
         flat(self.arcs.at(t))
@@ -179,6 +186,30 @@ mod tests {
         assert_eq!(p.chassis_at(-1.0), flat(start));
         assert_eq!(p.chassis_at(10.0), p.state().chassis());
         assert_eq!(got.translation.z, 0.0);
+    }
+
+    #[test]
+    fn held_heading_trig_is_the_poses() {
+        // Turns both ways across the +-pi wrap, and straight holds.
+        let sc = Scenario::default();
+        let mut p = KinematicPlant::new(&sc);
+        for k in 0..600 {
+            let (r, l) = match k % 5 {
+                0 => (7.0, 7.0),
+                1 | 2 => (15.0, 2.0),
+                _ => (1.0, 14.0),
+            };
+            p.set_wheel_targets(r, l);
+            p.step_many(0.001, 17).unwrap();
+            let want = p.state().pose.world_from_robot();
+            let got = p.world_from_robot();
+            for q in [[0.3, -0.2], [0.0, 1.0]] {
+                assert_eq!(
+                    got.apply(q).map(f64::to_bits),
+                    want.apply(q).map(f64::to_bits)
+                );
+            }
+        }
     }
 
     #[test]

@@ -126,6 +126,12 @@ pub trait Plant: Send {
     }
     /// The current state.
     fn state(&self) -> &PlantState;
+    /// Eq (1) at the current pose, {R} -> {G}: `state().pose.world_from_robot()`. A plant
+    /// that holds its heading's sine and cosine already gives them (the same transform, to
+    /// the bit), so the sensing and control of a tick do not compute them again.
+    fn world_from_robot(&self) -> crate::geometry::Transform2 {
+        self.state().pose.world_from_robot()
+    }
     /// Pose of the 3D robot frame (see [`PlantState::chassis`]) in {G} at simulated time `t`
     /// (s) within the recent past: at least the last [`POSE_HISTORY`] s, clamped to the oldest
     /// pose kept before that and to the current pose after now. For motion blur and rolling

@@ -95,9 +95,19 @@ impl Sensing for GeometricSensing {
         &mut self,
         t: f64,
         state: &PlantState,
+        chassis_at: &dyn Fn(f64) -> nalgebra::Isometry3<f64>,
+    ) -> Result<Reading, SensingError> {
+        self.sense_at(t, state, &state.pose.world_from_robot(), chassis_at)
+    }
+
+    fn sense_at(
+        &mut self,
+        t: f64,
+        state: &PlantState,
+        world_from_robot: &Transform2,
         _chassis_at: &dyn Fn(f64) -> nalgebra::Isometry3<f64>,
     ) -> Result<Reading, SensingError> {
-        let mut segments = self.segments(&state.pose);
+        let mut segments = self.segments_with(&state.pose, world_from_robot);
         // Of the faults, ideal sensors meet only a dead camera; visual faults need the
         // rendered-camera model.
         for (i, s) in segments.iter_mut().enumerate() {

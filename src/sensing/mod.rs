@@ -62,6 +62,20 @@ pub trait Sensing: Send {
         state: &PlantState,
         chassis_at: &dyn Fn(f64) -> Isometry3<f64>,
     ) -> Result<Reading, SensingError>;
+    /// [`Self::sense`] given also eq (1) at the plant's pose, `world_from_robot` (that is,
+    /// `state.pose.world_from_robot()`, from [`crate::plant::Plant::world_from_robot`]), for
+    /// models that map points of the pose: the same reading, to the bit. The default senses
+    /// without it.
+    fn sense_at(
+        &mut self,
+        t: f64,
+        state: &PlantState,
+        world_from_robot: &crate::geometry::Transform2,
+        chassis_at: &dyn Fn(f64) -> Isometry3<f64>,
+    ) -> Result<Reading, SensingError> {
+        let _ = world_from_robot;
+        self.sense(t, state, chassis_at)
+    }
     /// Name of the graphics adapter used, if any (for logs and summaries).
     fn adapter(&self) -> Option<serde_json::Value> {
         None

@@ -4,6 +4,7 @@ use super::{GeometricSensing, Reading, Sensing, SensingError};
 use crate::config::Scenario;
 use crate::estimate::{true_errors_on_route_with, true_errors_with, Estimate, EstimateMode};
 use crate::geometry::path::{Route, RouteTracker};
+use crate::geometry::Transform2;
 use crate::plant::PlantState;
 
 /// Ground-truth errors: the circle centre in {R} gives e1 = x_line, e2 = y_line - R;
@@ -39,18 +40,27 @@ impl Sensing for TruthSensing {
         &mut self,
         t: f64,
         state: &PlantState,
+        chassis_at: &dyn Fn(f64) -> nalgebra::Isometry3<f64>,
+    ) -> Result<Reading, SensingError> {
+        self.sense_at(t, state, &state.pose.world_from_robot(), chassis_at)
+    }
+
+    /// One transform of the pose (one sine and cosine) for the errors and the segments.
+    fn sense_at(
+        &mut self,
+        t: f64,
+        state: &PlantState,
+        tf: &Transform2,
         _chassis_at: &dyn Fn(f64) -> nalgebra::Isometry3<f64>,
     ) -> Result<Reading, SensingError> {
-        // One transform of the pose (one sine and cosine) for the errors and the segments.
-        let tf = state.pose.world_from_robot();
         let (e, c) = match &mut self.route {
-            None => true_errors_with(&state.pose, &tf, self.center, self.radius),
+            None => true_errors_with(&state.pose, tf, self.center, self.radius),
             Some((route, tracker)) => {
                 let n = tracker.update(route, [state.pose.x, state.pose.y]);
-                true_errors_on_route_with(&state.pose, &tf, &n, self.radius)
+                true_errors_on_route_with(&state.pose, tf, &n, self.radius)
             }
         };
-        let segments = self.ideal.segments_with(&state.pose, &tf);
+        let segments = self.ideal.segments_with(&state.pose, tf);
         let sensors_valid = segments
             .iter()
             .enumerate()

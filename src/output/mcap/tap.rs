@@ -80,7 +80,19 @@ impl Sensing for FrameTap {
         state: &PlantState,
         chassis_at: &dyn Fn(f64) -> nalgebra::Isometry3<f64>,
     ) -> Result<Reading, SensingError> {
-        let r = self.inner.sense(t, state, chassis_at)?;
+        self.sense_at(t, state, &state.pose.world_from_robot(), chassis_at)
+    }
+
+    fn sense_at(
+        &mut self,
+        t: f64,
+        state: &PlantState,
+        world_from_robot: &crate::geometry::Transform2,
+        chassis_at: &dyn Fn(f64) -> nalgebra::Isometry3<f64>,
+    ) -> Result<Reading, SensingError> {
+        let r = self
+            .inner
+            .sense_at(t, state, world_from_robot, chassis_at)?;
         if self.queue.wanted() {
             if let Some(f) = self.inner.camera_frame() {
                 self.queue.push(f.clone());
