@@ -275,7 +275,7 @@ pub fn visible_segment(c: [f64; 2], r: f64, fp: [f64; 2], min_len: f64) -> Optio
         }
     }
     let found = &mut found[..n];
-    found.sort_by(|x, y| x.0.total_cmp(&y.0));
+    sort_small(found);
     // A crossing found twice (at a corner, or a tangent's double root) counts once.
     let mut kept = 0usize;
     for k in 0..found.len() {
@@ -295,20 +295,45 @@ pub fn visible_segment(c: [f64; 2], r: f64, fp: [f64; 2], min_len: f64) -> Optio
     }
     let mut best: Option<Segment> = None;
     let n = ends.len();
+    // The squared chord and its length of the arc from crossing k to the next. With two
+    // crossings (the usual case) both arcs have the same chord, reversed: a - b is -(b - a)
+    // exactly, so its squares and their sum are the same bits, and are computed once.
+    let chord = |k: usize| {
+        let (p0, p1) = (ends[k].1, ends[(k + 1) % n].1);
+        let (dx, dy) = (p1[0] - p0[0], p1[1] - p0[1]);
+        let len2 = dx * dx + dy * dy;
+        (len2, len2.sqrt())
+    };
+    let first = chord(0);
     for k in 0..n {
         let p0 = ends[k].1;
         let p1 = ends[(k + 1) % n].1;
         let wraps = k + 1 == n;
-        if !inside(arc_middle(c, r, p0, p1, wraps)) {
+        let (len2, len) = if k == 0 || n == 2 { first } else { chord(k) };
+        if !inside(arc_middle(c, r, p0, p1, len, wraps)) {
             continue;
         }
-        let (dx, dy) = (p1[0] - p0[0], p1[1] - p0[1]);
-        if dx * dx + dy * dy < min_len * min_len {
+        if len2 < min_len * min_len {
             continue;
         }
         keep_lowest(&mut best, p0, p1);
     }
     best
+}
+
+/// Sorts the crossings by their order around the centre (`f64::total_cmp` of the first
+/// element), stably: the order `sort_by` gives, by insertion in place for the at most eight
+/// crossings there are (no call into the general sort).
+fn sort_small(v: &mut [(f64, [f64; 2])]) {
+    for i in 1..v.len() {
+        let x = v[i];
+        let mut j = i;
+        while j > 0 && v[j - 1].0.total_cmp(&x.0).is_gt() {
+            v[j] = v[j - 1];
+            j -= 1;
+        }
+        v[j] = x;
+    }
 }
 
 /// Keeps in `best` the segment between `p0` and `p1` (tail = the end lower in the image, the
@@ -334,13 +359,13 @@ fn pseudo_angle(dx: f64, dy: f64) -> f64 {
 }
 
 /// The middle of the counter-clockwise arc of the circle (centre `c`, radius `r`) from `p0`
-/// to `p1`. `wraps` says that the arc passes angle 0 (from the last crossing in order to the
-/// first), which, for ends a hair apart, tells the arc of nearly a full turn from the one
-/// of nearly none.
-fn arc_middle(c: [f64; 2], r: f64, p0: [f64; 2], p1: [f64; 2], wraps: bool) -> [f64; 2] {
+/// to `p1`, whose chord `p1 - p0` is `len` long (`sqrt` of its squared components' sum: for
+/// chords of circle-scale lengths it needs none of `hypot`'s care, and costs a fifth).
+/// `wraps` says that the arc passes angle 0 (from the last crossing in order to the first),
+/// which, for ends a hair apart, tells the arc of nearly a full turn from the one of nearly
+/// none.
+fn arc_middle(c: [f64; 2], r: f64, p0: [f64; 2], p1: [f64; 2], len: f64, wraps: bool) -> [f64; 2] {
     let ch = [p1[0] - p0[0], p1[1] - p0[1]];
-    // Chords of circle-scale lengths: `sqrt` needs none of `hypot`'s care (and costs a fifth).
-    let len = (ch[0] * ch[0] + ch[1] * ch[1]).sqrt();
     if len > 1e-6 * r {
         // On the chord's right-hand normal: the arc runs counter-clockwise.
         let k = r / len;
