@@ -161,6 +161,27 @@ pub struct Simulation {
     pub times: StageTimes,
 }
 
+/// What a control tick decided, with the plant state it decided at: what its log row is
+/// built from once the plant has stepped on (see [`Simulation::tick`]).
+struct Decided {
+    /// Simulated time of the tick, s.
+    t: f64,
+    /// The plant state at the tick (after the wheel targets were set).
+    state: crate::plant::PlantState,
+    /// Eq (1) at the tick's pose, from the plant.
+    world_from_robot: crate::geometry::Transform2,
+    /// The errors the controller was given (m, m, rad).
+    e: [f64; 3],
+    /// The wheel command, limited.
+    cmd: WheelCommand,
+    /// The controller's sliding surfaces (NaN without them).
+    s: [f64; 3],
+    /// (v m/s, w rad/s) of the command.
+    vw: [f64; 2],
+    /// The controller's extra log columns' values.
+    ext: Vec<f64>,
+}
+
 /// Step index at which tick `k` of a `rate` Hz clock falls, with physics step `dt`: the
 /// first step at or after k / rate (a tolerance absorbs rounding of exact multiples).
 fn tick_step(k: u64, rate: f64, dt: f64) -> u64 {
@@ -365,7 +386,7 @@ impl Simulation {
                 self.due = true;
                 return Ok(true);
             }
-            self.integrate();
+            self.integrate(None);
         }
         Ok(false)
     }
@@ -382,23 +403,27 @@ impl Simulation {
             return Ok(None);
         }
         let sensed = self.sensed_at.take();
-        let row = self.control(sensed, wheels);
+        let (decided, controlled_at) = self.control(sensed, wheels);
         self.ctrl_k += 1;
         self.due = false;
-        self.integrate();
-        Ok(Some(row))
+        // The clock read that ends the control starts the physics (one read fewer a tick;
+        // what lies between, finding the step of the next event, is physics'). The row is
+        // built after the step, from the state the tick decided at.
+        self.integrate(controlled_at);
+        Ok(Some(self.log_row(decided)))
     }
 
     /// Steps the plant to the next event (a camera frame, a control tick or the end), or past
-    /// the last step, and checks how the run stands.
-    fn integrate(&mut self) {
+    /// the last step, and checks how the run stands; `start` is when the control of this
+    /// step ended, if nothing has run since (the start of physics' time).
+    fn integrate(&mut self, start: Option<Instant>) {
         self.sensed_at = None;
         let i = self.step;
         let next = tick_step(self.sense_k, self.sc.sensors.rate, self.dt)
             .min(tick_step(self.ctrl_k, self.sc.controller.rate, self.dt))
             .min(self.total_steps);
         if next > i {
-            let t0 = Instant::now();
+            let t0 = start.unwrap_or_else(Instant::now);
             let r = self.plant.step_many(self.dt, next - i);
             self.times.physics += t0.elapsed().as_secs_f64();
             self.step = next;
@@ -472,8 +497,14 @@ impl Simulation {
     }
 
     /// Runs the controller, or holds `wheels` (right, left, rad/s) in its place, and returns
-    /// the tick's log row; `start` is when the sensing of this step ended, if it sensed.
-    fn control(&mut self, start: Option<Instant>, wheels: Option<[f64; 2]>) -> LogRow {
+    /// what it decided, for the tick's log row, and when the control ended where nothing has
+    /// run after it (see [`Self::tick`]); `start` is when the sensing of this step ended, if
+    /// it sensed.
+    fn control(
+        &mut self,
+        start: Option<Instant>,
+        wheels: Option<[f64; 2]>,
+    ) -> (Decided, Option<Instant>) {
         let t0 = start.unwrap_or_else(Instant::now);
         // The reading is read where it lies in the queue, not copied out of it: the controller
         // sees it by reference, and the row copies the parts it logs.
@@ -552,12 +583,41 @@ impl Simulation {
         };
         self.plant.set_wheel_targets(cmd.wheels[0], cmd.wheels[1]);
         self.command = cmd;
-        self.times.control += t0.elapsed().as_secs_f64();
-        let pose = self.plant.state().pose;
+        // The state the row logs, copied before the plant steps on: control's time (a copy
+        // of a few hundred bytes), so that the read ending the control can start the physics.
+        let decided = Decided {
+            t: self.time(),
+            state: self.plant.state().clone(),
+            world_from_robot: self.plant.world_from_robot(),
+            e,
+            cmd,
+            s,
+            vw,
+            ext,
+        };
+        let end = Instant::now();
+        self.times.control += (end - t0).as_secs_f64();
         if self.obstacles {
-            self.check_stuck(pose, vw[0]);
+            self.check_stuck(decided.state.pose, vw[0]);
+            return (decided, None);
         }
-        let st = self.plant.state();
+        (decided, Some(end))
+    }
+
+    /// The log row of a control tick, from what it decided ([`Self::control`]); also adds
+    /// the tick's stretch to the path length.
+    fn log_row(&mut self, d: Decided) -> LogRow {
+        let Decided {
+            t,
+            state: ref st,
+            world_from_robot: tf,
+            e,
+            cmd,
+            s,
+            vw,
+            ext,
+        } = d;
+        let pose = st.pose;
         if let Some([x0, y0]) = self.last_position {
             self.path_length += (pose.x - x0).hypot(pose.y - y0);
         }
@@ -567,9 +627,8 @@ impl Simulation {
             Some(n) => n,
             None => self.tracker.update(&self.route, [pose.x, pose.y]),
         };
-        // One transform of the pose for the true errors and O_cam (the plant's: with its
-        // heading's sine and cosine, when it has them).
-        let tf = self.plant.world_from_robot();
+        // The plant's transform of the tick's pose (with its heading's sine and cosine, when
+        // it holds them) for the true errors and O_cam.
         let (e_true, _) = match self.sc.track.shape {
             crate::config::TrackShape::Circle => {
                 true_errors_with(&pose, &tf, self.sc.track.center, self.sc.track.radius)
@@ -581,7 +640,7 @@ impl Simulation {
         let ocam = tf.apply([0.0, self.sc.track.radius]);
         let reading = self.queue.front().expect("a reading precedes control");
         LogRow {
-            t: self.time(),
+            t,
             x: pose.x,
             y: pose.y,
             theta: pose.theta,
