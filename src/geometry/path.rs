@@ -222,7 +222,7 @@ impl Piece {
                 let phi = if dx == 0.0 && dy == 0.0 {
                     0.0
                 } else {
-                    (turn(sweep) * (dy.atan2(dx) - start)).rem_euclid(TAU)
+                    rem_euclid(turn(sweep) * (dy.atan2(dx) - start), TAU)
                 };
                 if phi <= sweep.abs() {
                     (dx.hypot(dy) - radius).abs()
@@ -266,7 +266,7 @@ impl Piece {
                 let phi = if dx == 0.0 && dy == 0.0 {
                     0.0
                 } else {
-                    (f * (dy.atan2(dx) - start)).rem_euclid(TAU)
+                    rem_euclid(f * (dy.atan2(dx) - start), TAU)
                 };
                 let span = sweep.abs();
                 let r = dx.hypot(dy);
@@ -892,7 +892,7 @@ impl Route {
 
     fn wrap(&self, s: f64) -> f64 {
         if self.closed && self.length > 0.0 {
-            s.rem_euclid(self.length)
+            rem_euclid(s, self.length)
         } else {
             s.clamp(0.0, self.length)
         }
@@ -971,6 +971,18 @@ impl Route {
             Some((i, q)) => self.result(i, q, p),
             None => self.nearest(p),
         }
+    }
+}
+
+/// `x.rem_euclid(m)` for `m > 0`, to the bit. The remainder is exact, so for |x| < m it is
+/// `x` itself: the call into the maths library (fmod) is needed only beyond, and route
+/// distances and angles are nearly always within one length or turn.
+fn rem_euclid(x: f64, m: f64) -> f64 {
+    let r = if x.abs() < m { x } else { x % m };
+    if r < 0.0 {
+        r + m
+    } else {
+        r
     }
 }
 
@@ -1087,6 +1099,23 @@ fn segment_foot(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> (f64, [f64; 2], f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rem_euclid_is_the_std_ones_to_the_bit() {
+        use std::f64::consts::TAU;
+        for m in [TAU, 1.0, 7.3, 1e-3] {
+            let mut xs = vec![0.0, -0.0, m, -m, 2.0 * m, f64::NAN, f64::INFINITY, -1e-300];
+            xs.extend([m.next_up(), m.next_down(), -m.next_up(), -m.next_down()]);
+            xs.extend((-3000..=3000).map(|k| k as f64 * 0.00127 * m));
+            for x in xs {
+                assert_eq!(
+                    rem_euclid(x, m).to_bits(),
+                    x.rem_euclid(m).to_bits(),
+                    "{x} {m}"
+                );
+            }
+        }
+    }
     use std::f64::consts::{FRAC_PI_2, PI};
 
     fn shape(d: &str) -> PathShape {
