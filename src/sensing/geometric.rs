@@ -254,8 +254,9 @@ pub fn visible_segment(c: [f64; 2], r: f64, fp: [f64; 2], min_len: f64) -> Optio
     let [w, l] = fp;
     const EPS: f64 = 1e-12;
     let inside = |p: [f64; 2]| p[0] >= -EPS && p[0] <= w + EPS && p[1] >= -EPS && p[1] <= l + EPS;
-    // (order around the centre, point); at most two per edge.
-    let mut found = [(0.0f64, [0.0f64; 2]); 8];
+    // The crossings inside, at most two per edge, found first and ordered after: the edges'
+    // square roots, and then the points' divisions, do not wait on one another.
+    let mut points = [[0.0f64; 2]; 8];
     let mut n = 0usize;
     for (axis, value) in [(0usize, 0.0), (0, w), (1, 0.0), (1, l)] {
         let d = value - c[axis];
@@ -269,10 +270,15 @@ pub fn visible_segment(c: [f64; 2], r: f64, fp: [f64; 2], min_len: f64) -> Optio
             [[c[0] + h, value], [c[0] - h, value]]
         } {
             if inside(p) {
-                found[n] = (pseudo_angle(p[0] - c[0], p[1] - c[1]), p);
+                points[n] = p;
                 n += 1;
             }
         }
+    }
+    // (order around the centre, point).
+    let mut found = [(0.0f64, [0.0f64; 2]); 8];
+    for (f, p) in found.iter_mut().zip(&points[..n]) {
+        *f = (pseudo_angle(p[0] - c[0], p[1] - c[1]), *p);
     }
     let found = &mut found[..n];
     sort_small(found);
