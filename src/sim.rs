@@ -126,6 +126,10 @@ pub struct Simulation {
     total_steps: u64,
     sense_k: u64,
     ctrl_k: u64,
+    /// The steps at which camera frame `sense_k` and control tick `ctrl_k` fall
+    /// ([`tick_step`]), kept with the counts (the loop asks for them at every event).
+    sense_step: u64,
+    ctrl_step: u64,
     queue: VecDeque<Reading>,
     latency: usize,
     command: WheelCommand,
@@ -226,6 +230,8 @@ impl Simulation {
             total_steps: (sc.duration / dt).round() as u64,
             sense_k: 0,
             ctrl_k: 0,
+            sense_step: tick_step(0, sc.sensors.rate, dt),
+            ctrl_step: tick_step(0, sc.controller.rate, dt),
             queue: VecDeque::new(),
             latency: sc.sensors.latency() as usize,
             command: WheelCommand {
@@ -373,14 +379,15 @@ impl Simulation {
         }
         while !self.finished() {
             let i = self.step;
-            if i == tick_step(self.sense_k, self.sc.sensors.rate, self.dt) {
+            if i == self.sense_step {
                 // The clock read that ends the sensing starts the control of the same step
                 // (one read fewer a tick; what lies between, the reading's queueing, is
                 // control's).
                 self.sensed_at = Some(self.sense()?);
                 self.sense_k += 1;
+                self.sense_step = tick_step(self.sense_k, self.sc.sensors.rate, self.dt);
             }
-            if i == tick_step(self.ctrl_k, self.sc.controller.rate, self.dt) {
+            if i == self.ctrl_step {
                 let pose = self.plant.state().pose;
                 self.near = Some(self.tracker.update(&self.route, [pose.x, pose.y]));
                 self.due = true;
@@ -405,6 +412,7 @@ impl Simulation {
         let sensed = self.sensed_at.take();
         let (decided, controlled_at) = self.control(sensed, wheels);
         self.ctrl_k += 1;
+        self.ctrl_step = tick_step(self.ctrl_k, self.sc.controller.rate, self.dt);
         self.due = false;
         // The clock read that ends the control starts the physics (one read fewer a tick;
         // what lies between, finding the step of the next event, is physics'). The row is
@@ -419,9 +427,7 @@ impl Simulation {
     fn integrate(&mut self, start: Option<Instant>) {
         self.sensed_at = None;
         let i = self.step;
-        let next = tick_step(self.sense_k, self.sc.sensors.rate, self.dt)
-            .min(tick_step(self.ctrl_k, self.sc.controller.rate, self.dt))
-            .min(self.total_steps);
+        let next = self.sense_step.min(self.ctrl_step).min(self.total_steps);
         if next > i {
             let t0 = start.unwrap_or_else(Instant::now);
             let r = self.plant.step_many(self.dt, next - i);
