@@ -72,6 +72,10 @@ pub enum Piece {
     },
 }
 
+/// A piece's point (m), direction of travel (rad) and curvature (1/m) at one of its ends, as
+/// [`Piece::at`] gives them.
+type PieceEnd = ([f64; 2], f64, f64);
+
 /// The point of a piece nearest a query point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct PieceNearest {
@@ -240,7 +244,15 @@ impl Piece {
         }
     }
 
+    #[cfg(test)]
     fn nearest(&self, p: [f64; 2]) -> PieceNearest {
+        self.nearest_given_ends(p, None)
+    }
+
+    /// [`Self::nearest`], with the piece's ends as [`Self::at`] gives them at 0 and at its
+    /// length where the caller holds them ([`Route`] does): an arc's nearest point outside
+    /// its angles is one of them, and they need a sine and cosine each.
+    fn nearest_given_ends(&self, p: [f64; 2], ends: Option<&[PieceEnd; 2]>) -> PieceNearest {
         match *self {
             Piece::Line { a, b, curvature } => {
                 let d = [b[0] - a[0], b[1] - a[1]];
@@ -293,8 +305,10 @@ impl Piece {
                 } else {
                     // Outside the arc's angles: the nearer end.
                     let len = self.length();
-                    let (p0, h0, k0) = self.at(0.0);
-                    let (p1, h1, k1) = self.at(len);
+                    let [(p0, h0, k0), (p1, h1, k1)] = match ends {
+                        Some(e) => *e,
+                        None => [self.at(0.0), self.at(len)],
+                    };
                     let d0 = (p[0] - p0[0]).hypot(p[1] - p0[1]);
                     let d1 = (p[0] - p1[0]).hypot(p[1] - p1[1]);
                     if d0 <= d1 {
@@ -738,6 +752,9 @@ pub struct Route {
     starts: Vec<f64>,
     length: f64,
     closed: bool,
+    /// Each piece's ends, `[at(0), at(length)]` (see [`Piece::nearest_given_ends`]).
+    #[serde(skip)]
+    ends: Vec<[PieceEnd; 2]>,
 }
 
 impl Route {
@@ -807,11 +824,16 @@ impl Route {
             starts.push(s);
             s += p.length();
         }
+        let ends = pieces
+            .iter()
+            .map(|p| [p.at(0.0), p.at(p.length())])
+            .collect();
         Self {
             pieces,
             starts,
             length: s,
             closed,
+            ends,
         }
     }
 
@@ -890,6 +912,11 @@ impl Route {
         out
     }
 
+    /// The nearest point of piece `i` to `p`, from its ends held.
+    fn piece_nearest(&self, i: usize, p: [f64; 2]) -> PieceNearest {
+        self.pieces[i].nearest_given_ends(p, Some(&self.ends[i]))
+    }
+
     fn wrap(&self, s: f64) -> f64 {
         if self.closed && self.length > 0.0 {
             rem_euclid(s, self.length)
@@ -917,9 +944,9 @@ impl Route {
     /// The nearest point of the whole route to `p` (m in {G}); at equal distances the
     /// earlier piece wins.
     pub fn nearest(&self, p: [f64; 2]) -> Nearest {
-        let mut best = (0, self.pieces[0].nearest(p));
-        for (i, piece) in self.pieces.iter().enumerate().skip(1) {
-            let n = piece.nearest(p);
+        let mut best = (0, self.piece_nearest(0, p));
+        for i in 1..self.pieces.len() {
+            let n = self.piece_nearest(i, p);
             if n.distance < best.1.distance {
                 best = (i, n);
             }
@@ -960,7 +987,7 @@ impl Route {
         let mut next = 0;
         for &mut (lo, hi) in ranges {
             for i in lo.max(next)..hi {
-                let q = self.pieces[i].nearest(p);
+                let q = self.piece_nearest(i, p);
                 if best.is_none_or(|(_, b)| q.distance < b.distance) {
                     best = Some((i, q));
                 }
