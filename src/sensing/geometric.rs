@@ -83,10 +83,12 @@ impl GeometricSensing {
             });
         }
         let c_r = world_from_robot.apply_inverse(self.center);
-        std::array::from_fn(|i| {
+        let seen = |i: usize| {
             let c = self.rig.sensor_from_robot(i, c_r);
             visible_segment(c, self.radius, self.rig.footprint, self.min_len)
-        })
+        };
+        // Written out, not `array::from_fn`, whose array is copied once more when made.
+        [seen(0), seen(1), seen(2)]
     }
 }
 
