@@ -13,7 +13,7 @@ use crate::control::{
     limit_wheels, ControlInput, Controller, ControllerEnv, ControllerError, ControllerFailure,
     WheelCommand,
 };
-use crate::estimate::{true_errors, true_errors_on_route};
+use crate::estimate::{true_errors_on_route_with, true_errors_with};
 use crate::geometry::path::{Route, RouteTracker};
 use crate::geometry::{wrap_angle, Pose};
 use crate::output::log::LogRow;
@@ -126,6 +126,10 @@ pub struct Simulation {
     total_steps: u64,
     sense_k: u64,
     ctrl_k: u64,
+    /// The steps at which camera frame `sense_k` and control tick `ctrl_k` fall
+    /// ([`tick_step`]), kept with the counts (the loop asks for them at every event).
+    sense_step: u64,
+    ctrl_step: u64,
     queue: VecDeque<Reading>,
     latency: usize,
     command: WheelCommand,
@@ -159,6 +163,27 @@ pub struct Simulation {
     near: Option<crate::geometry::path::Nearest>,
     /// Wall time per stage.
     pub times: StageTimes,
+}
+
+/// What a control tick decided, with the plant state it decided at: what its log row is
+/// built from once the plant has stepped on (see [`Simulation::tick`]).
+struct Decided {
+    /// Simulated time of the tick, s.
+    t: f64,
+    /// The plant state at the tick (after the wheel targets were set).
+    state: crate::plant::PlantState,
+    /// Eq (1) at the tick's pose, from the plant.
+    world_from_robot: crate::geometry::Transform2,
+    /// The errors the controller was given (m, m, rad).
+    e: [f64; 3],
+    /// The wheel command, limited.
+    cmd: WheelCommand,
+    /// The controller's sliding surfaces (NaN without them).
+    s: [f64; 3],
+    /// (v m/s, w rad/s) of the command.
+    vw: [f64; 2],
+    /// The controller's extra log columns' values.
+    ext: Vec<f64>,
 }
 
 /// Step index at which tick `k` of a `rate` Hz clock falls, with physics step `dt`: the
@@ -205,6 +230,8 @@ impl Simulation {
             total_steps: (sc.duration / dt).round() as u64,
             sense_k: 0,
             ctrl_k: 0,
+            sense_step: tick_step(0, sc.sensors.rate, dt),
+            ctrl_step: tick_step(0, sc.controller.rate, dt),
             queue: VecDeque::new(),
             latency: sc.sensors.latency() as usize,
             command: WheelCommand {
@@ -352,20 +379,21 @@ impl Simulation {
         }
         while !self.finished() {
             let i = self.step;
-            if i == tick_step(self.sense_k, self.sc.sensors.rate, self.dt) {
+            if i == self.sense_step {
                 // The clock read that ends the sensing starts the control of the same step
                 // (one read fewer a tick; what lies between, the reading's queueing, is
                 // control's).
                 self.sensed_at = Some(self.sense()?);
                 self.sense_k += 1;
+                self.sense_step = tick_step(self.sense_k, self.sc.sensors.rate, self.dt);
             }
-            if i == tick_step(self.ctrl_k, self.sc.controller.rate, self.dt) {
+            if i == self.ctrl_step {
                 let pose = self.plant.state().pose;
                 self.near = Some(self.tracker.update(&self.route, [pose.x, pose.y]));
                 self.due = true;
                 return Ok(true);
             }
-            self.integrate();
+            self.integrate(None);
         }
         Ok(false)
     }
@@ -382,23 +410,26 @@ impl Simulation {
             return Ok(None);
         }
         let sensed = self.sensed_at.take();
-        let row = self.control(sensed, wheels);
+        let (decided, controlled_at) = self.control(sensed, wheels);
         self.ctrl_k += 1;
+        self.ctrl_step = tick_step(self.ctrl_k, self.sc.controller.rate, self.dt);
         self.due = false;
-        self.integrate();
-        Ok(Some(row))
+        // The clock read that ends the control starts the physics (one read fewer a tick;
+        // what lies between, finding the step of the next event, is physics'). The row is
+        // built after the step, from the state the tick decided at.
+        self.integrate(controlled_at);
+        Ok(Some(self.log_row(decided)))
     }
 
     /// Steps the plant to the next event (a camera frame, a control tick or the end), or past
-    /// the last step, and checks how the run stands.
-    fn integrate(&mut self) {
+    /// the last step, and checks how the run stands; `start` is when the control of this
+    /// step ended, if nothing has run since (the start of physics' time).
+    fn integrate(&mut self, start: Option<Instant>) {
         self.sensed_at = None;
         let i = self.step;
-        let next = tick_step(self.sense_k, self.sc.sensors.rate, self.dt)
-            .min(tick_step(self.ctrl_k, self.sc.controller.rate, self.dt))
-            .min(self.total_steps);
+        let next = self.sense_step.min(self.ctrl_step).min(self.total_steps);
         if next > i {
-            let t0 = Instant::now();
+            let t0 = start.unwrap_or_else(Instant::now);
             let r = self.plant.step_many(self.dt, next - i);
             self.times.physics += t0.elapsed().as_secs_f64();
             self.step = next;
@@ -442,7 +473,9 @@ impl Simulation {
         let plant = self.plant.as_ref();
         let reading = self
             .sensing
-            .sense(t, plant.state(), &|s| plant.chassis_at(s))?;
+            .sense_at(t, plant.state(), &plant.world_from_robot(), &|s| {
+                plant.chassis_at(s)
+            })?;
         let end = Instant::now();
         self.times.sensing += (end - t0).as_secs_f64();
         if self.sense_k == 0 && self.sc.sensors.model != crate::config::SensorModel::Truth {
@@ -470,15 +503,23 @@ impl Simulation {
     }
 
     /// Runs the controller, or holds `wheels` (right, left, rad/s) in its place, and returns
-    /// the tick's log row; `start` is when the sensing of this step ended, if it sensed.
-    fn control(&mut self, start: Option<Instant>, wheels: Option<[f64; 2]>) -> LogRow {
+    /// what it decided, for the tick's log row, and when the control ended where nothing has
+    /// run after it (see [`Self::tick`]); `start` is when the sensing of this step ended, if
+    /// it sensed.
+    fn control(
+        &mut self,
+        start: Option<Instant>,
+        wheels: Option<[f64; 2]>,
+    ) -> (Decided, Option<Instant>) {
         let t0 = start.unwrap_or_else(Instant::now);
-        let reading = self
+        // The reading is read where it lies in the queue, not copied out of it: the controller
+        // sees it by reference, and the row copies the parts it logs.
+        let e = self
             .queue
             .front()
-            .cloned()
-            .expect("a reading precedes control");
-        let e = reading.estimate.e;
+            .expect("a reading precedes control")
+            .estimate
+            .e;
         let (r, b) = (self.sc.robot.wheel_radius, self.sc.robot.half_track);
         // (v, w) of limited wheel speeds: eq (11) inverted.
         let body = |cmd: &WheelCommand| {
@@ -490,6 +531,7 @@ impl Simulation {
         let ticked = match wheels {
             Some(_) => Ok(None),
             None => {
+                let reading = self.queue.front().expect("a reading precedes control");
                 let st = self.plant.state();
                 let input = ControlInput {
                     t: self.time(),
@@ -547,12 +589,41 @@ impl Simulation {
         };
         self.plant.set_wheel_targets(cmd.wheels[0], cmd.wheels[1]);
         self.command = cmd;
-        self.times.control += t0.elapsed().as_secs_f64();
-        let pose = self.plant.state().pose;
+        // The state the row logs, copied before the plant steps on: control's time (a copy
+        // of a few hundred bytes), so that the read ending the control can start the physics.
+        let decided = Decided {
+            t: self.time(),
+            state: self.plant.state().clone(),
+            world_from_robot: self.plant.world_from_robot(),
+            e,
+            cmd,
+            s,
+            vw,
+            ext,
+        };
+        let end = Instant::now();
+        self.times.control += (end - t0).as_secs_f64();
         if self.obstacles {
-            self.check_stuck(pose, vw[0]);
+            self.check_stuck(decided.state.pose, vw[0]);
+            return (decided, None);
         }
-        let st = self.plant.state();
+        (decided, Some(end))
+    }
+
+    /// The log row of a control tick, from what it decided ([`Self::control`]); also adds
+    /// the tick's stretch to the path length.
+    fn log_row(&mut self, d: Decided) -> LogRow {
+        let Decided {
+            t,
+            state: ref st,
+            world_from_robot: tf,
+            e,
+            cmd,
+            s,
+            vw,
+            ext,
+        } = d;
+        let pose = st.pose;
         if let Some([x0, y0]) = self.last_position {
             self.path_length += (pose.x - x0).hypot(pose.y - y0);
         }
@@ -562,17 +633,20 @@ impl Simulation {
             Some(n) => n,
             None => self.tracker.update(&self.route, [pose.x, pose.y]),
         };
+        // The plant's transform of the tick's pose (with its heading's sine and cosine, when
+        // it holds them) for the true errors and O_cam.
         let (e_true, _) = match self.sc.track.shape {
             crate::config::TrackShape::Circle => {
-                true_errors(&pose, self.sc.track.center, self.sc.track.radius)
+                true_errors_with(&pose, &tf, self.sc.track.center, self.sc.track.radius)
             }
             crate::config::TrackShape::Path => {
-                true_errors_on_route(&pose, &near, self.sc.track.radius)
+                true_errors_on_route_with(&pose, &tf, &near, self.sc.track.radius)
             }
         };
-        let ocam = pose.point_in_world([0.0, self.sc.track.radius]);
+        let ocam = tf.apply([0.0, self.sc.track.radius]);
+        let reading = self.queue.front().expect("a reading precedes control");
         LogRow {
-            t: self.time(),
+            t,
             x: pose.x,
             y: pose.y,
             theta: pose.theta,

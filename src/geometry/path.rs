@@ -72,6 +72,10 @@ pub enum Piece {
     },
 }
 
+/// A piece's point (m), direction of travel (rad) and curvature (1/m) at one of its ends, as
+/// [`Piece::at`] gives them.
+type PieceEnd = ([f64; 2], f64, f64);
+
 /// The point of a piece nearest a query point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct PieceNearest {
@@ -222,7 +226,7 @@ impl Piece {
                 let phi = if dx == 0.0 && dy == 0.0 {
                     0.0
                 } else {
-                    (turn(sweep) * (dy.atan2(dx) - start)).rem_euclid(TAU)
+                    rem_euclid(turn(sweep) * (dy.atan2(dx) - start), TAU)
                 };
                 if phi <= sweep.abs() {
                     (dx.hypot(dy) - radius).abs()
@@ -240,7 +244,15 @@ impl Piece {
         }
     }
 
+    #[cfg(test)]
     fn nearest(&self, p: [f64; 2]) -> PieceNearest {
+        self.nearest_given_ends(p, None)
+    }
+
+    /// [`Self::nearest`], with the piece's ends as [`Self::at`] gives them at 0 and at its
+    /// length where the caller holds them ([`Route`] does): an arc's nearest point outside
+    /// its angles is one of them, and they need a sine and cosine each.
+    fn nearest_given_ends(&self, p: [f64; 2], ends: Option<&[PieceEnd; 2]>) -> PieceNearest {
         match *self {
             Piece::Line { a, b, curvature } => {
                 let d = [b[0] - a[0], b[1] - a[1]];
@@ -266,7 +278,7 @@ impl Piece {
                 let phi = if dx == 0.0 && dy == 0.0 {
                     0.0
                 } else {
-                    (f * (dy.atan2(dx) - start)).rem_euclid(TAU)
+                    rem_euclid(f * (dy.atan2(dx) - start), TAU)
                 };
                 let span = sweep.abs();
                 let r = dx.hypot(dy);
@@ -293,8 +305,10 @@ impl Piece {
                 } else {
                     // Outside the arc's angles: the nearer end.
                     let len = self.length();
-                    let (p0, h0, k0) = self.at(0.0);
-                    let (p1, h1, k1) = self.at(len);
+                    let [(p0, h0, k0), (p1, h1, k1)] = match ends {
+                        Some(e) => *e,
+                        None => [self.at(0.0), self.at(len)],
+                    };
                     let d0 = (p[0] - p0[0]).hypot(p[1] - p0[1]);
                     let d1 = (p[0] - p1[0]).hypot(p[1] - p1[1]);
                     if d0 <= d1 {
@@ -738,6 +752,9 @@ pub struct Route {
     starts: Vec<f64>,
     length: f64,
     closed: bool,
+    /// Each piece's ends, `[at(0), at(length)]` (see [`Piece::nearest_given_ends`]).
+    #[serde(skip)]
+    ends: Vec<[PieceEnd; 2]>,
 }
 
 impl Route {
@@ -807,11 +824,16 @@ impl Route {
             starts.push(s);
             s += p.length();
         }
+        let ends = pieces
+            .iter()
+            .map(|p| [p.at(0.0), p.at(p.length())])
+            .collect();
         Self {
             pieces,
             starts,
             length: s,
             closed,
+            ends,
         }
     }
 
@@ -890,9 +912,14 @@ impl Route {
         out
     }
 
+    /// The nearest point of piece `i` to `p`, from its ends held.
+    fn piece_nearest(&self, i: usize, p: [f64; 2]) -> PieceNearest {
+        self.pieces[i].nearest_given_ends(p, Some(&self.ends[i]))
+    }
+
     fn wrap(&self, s: f64) -> f64 {
         if self.closed && self.length > 0.0 {
-            s.rem_euclid(self.length)
+            rem_euclid(s, self.length)
         } else {
             s.clamp(0.0, self.length)
         }
@@ -917,9 +944,9 @@ impl Route {
     /// The nearest point of the whole route to `p` (m in {G}); at equal distances the
     /// earlier piece wins.
     pub fn nearest(&self, p: [f64; 2]) -> Nearest {
-        let mut best = (0, self.pieces[0].nearest(p));
-        for (i, piece) in self.pieces.iter().enumerate().skip(1) {
-            let n = piece.nearest(p);
+        let mut best = (0, self.piece_nearest(0, p));
+        for i in 1..self.pieces.len() {
+            let n = self.piece_nearest(i, p);
             if n.distance < best.1.distance {
                 best = (i, n);
             }
@@ -943,21 +970,24 @@ impl Route {
         let end = |i: usize| self.starts[i] + self.pieces[i].length();
         // Piece i is in the window of hint h when h - end(i) <= window (true from some
         // index on, as ends grow) and starts[i] - h <= window (true up to some index).
-        let mut ranges: Vec<(usize, usize)> = hints
-            .iter()
-            .map(|&h| {
-                let lo = partition(n, |i| h - end(i) > window);
-                let hi = partition(n, |i| self.starts[i] - h <= window);
-                (lo, hi.max(lo))
-            })
-            .filter(|(lo, hi)| lo < hi)
-            .collect();
+        // At most three ranges: kept on the stack (this runs at every control tick).
+        let mut ranges = [(0usize, 0usize); 3];
+        let mut k = 0;
+        for &h in hints {
+            let lo = partition(n, |i| h - end(i) > window);
+            let hi = partition(n, |i| self.starts[i] - h <= window);
+            if lo < hi {
+                ranges[k] = (lo, hi);
+                k += 1;
+            }
+        }
+        let ranges = &mut ranges[..k];
         ranges.sort_unstable();
         let mut best: Option<(usize, PieceNearest)> = None;
         let mut next = 0;
-        for (lo, hi) in ranges {
+        for &mut (lo, hi) in ranges {
             for i in lo.max(next)..hi {
-                let q = self.pieces[i].nearest(p);
+                let q = self.piece_nearest(i, p);
                 if best.is_none_or(|(_, b)| q.distance < b.distance) {
                     best = Some((i, q));
                 }
@@ -971,7 +1001,20 @@ impl Route {
     }
 }
 
+/// `x.rem_euclid(m)` for `m > 0`, to the bit. The remainder is exact, so for |x| < m it is
+/// `x` itself: the call into the maths library (fmod) is needed only beyond, and route
+/// distances and angles are nearly always within one length or turn.
+fn rem_euclid(x: f64, m: f64) -> f64 {
+    let r = if x.abs() < m { x } else { x % m };
+    if r < 0.0 {
+        r + m
+    } else {
+        r
+    }
+}
+
 /// The first index in `0..n` at which `pred` is false, `pred` being true on a prefix.
+#[inline]
 fn partition(n: usize, pred: impl Fn(usize) -> bool) -> usize {
     let (mut lo, mut hi) = (0, n);
     while lo < hi {
@@ -1083,6 +1126,23 @@ fn segment_foot(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> (f64, [f64; 2], f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rem_euclid_is_the_std_ones_to_the_bit() {
+        use std::f64::consts::TAU;
+        for m in [TAU, 1.0, 7.3, 1e-3] {
+            let mut xs = vec![0.0, -0.0, m, -m, 2.0 * m, f64::NAN, f64::INFINITY, -1e-300];
+            xs.extend([m.next_up(), m.next_down(), -m.next_up(), -m.next_down()]);
+            xs.extend((-3000..=3000).map(|k| k as f64 * 0.00127 * m));
+            for x in xs {
+                assert_eq!(
+                    rem_euclid(x, m).to_bits(),
+                    x.rem_euclid(m).to_bits(),
+                    "{x} {m}"
+                );
+            }
+        }
+    }
     use std::f64::consts::{FRAC_PI_2, PI};
 
     fn shape(d: &str) -> PathShape {

@@ -18,7 +18,7 @@ use crate::config::Scenario;
 use crate::estimate::{Estimator, Segment};
 use crate::faults::FaultSet;
 use crate::geometry::path::{Route, TRACK_WINDOW};
-use crate::geometry::{Pose, SensorRig};
+use crate::geometry::{Pose, SensorRig, Transform2};
 use crate::plant::PlantState;
 use crate::vision::{Features, Vector};
 
@@ -60,6 +60,17 @@ impl GeometricSensing {
 
     /// The segments the three sensors see at a pose.
     pub fn segments(&self, pose: &Pose) -> [Option<Segment>; 3] {
+        self.segments_with(pose, &pose.world_from_robot())
+    }
+
+    /// [`Self::segments`] with the pose's transform {R} -> {G} (`pose.world_from_robot()`)
+    /// made by the caller, who then computes its sine and cosine once for several uses of the
+    /// same pose; the same segments, to the bit.
+    pub fn segments_with(
+        &self,
+        pose: &Pose,
+        world_from_robot: &Transform2,
+    ) -> [Option<Segment>; 3] {
         if let Some((route, hint)) = &self.route {
             let p = [pose.x, pose.y];
             let n = match hint.get() {
@@ -68,14 +79,16 @@ impl GeometricSensing {
             };
             hint.set(Some(n.s));
             return std::array::from_fn(|i| {
-                visible_route_segment(route, n.s, pose, &self.rig, i, self.min_len)
+                route_segment_seen(route, n.s, world_from_robot, &self.rig, i, self.min_len)
             });
         }
-        let c_r = pose.point_in_robot(self.center);
-        std::array::from_fn(|i| {
+        let c_r = world_from_robot.apply_inverse(self.center);
+        let seen = |i: usize| {
             let c = self.rig.sensor_from_robot(i, c_r);
             visible_segment(c, self.radius, self.rig.footprint, self.min_len)
-        })
+        };
+        // Written out, not `array::from_fn`, whose array is copied once more when made.
+        [seen(0), seen(1), seen(2)]
     }
 }
 
@@ -84,9 +97,19 @@ impl Sensing for GeometricSensing {
         &mut self,
         t: f64,
         state: &PlantState,
+        chassis_at: &dyn Fn(f64) -> nalgebra::Isometry3<f64>,
+    ) -> Result<Reading, SensingError> {
+        self.sense_at(t, state, &state.pose.world_from_robot(), chassis_at)
+    }
+
+    fn sense_at(
+        &mut self,
+        t: f64,
+        state: &PlantState,
+        world_from_robot: &Transform2,
         _chassis_at: &dyn Fn(f64) -> nalgebra::Isometry3<f64>,
     ) -> Result<Reading, SensingError> {
-        let mut segments = self.segments(&state.pose);
+        let mut segments = self.segments_with(&state.pose, world_from_robot);
         // Of the faults, ideal sensors meet only a dead camera; visual faults need the
         // rendered-camera model.
         for (i, s) in segments.iter_mut().enumerate() {
@@ -155,8 +178,22 @@ pub fn visible_route_segment(
     i: usize,
     min_len: f64,
 ) -> Option<Segment> {
+    route_segment_seen(route, s, &pose.world_from_robot(), rig, i, min_len)
+}
+
+/// [`visible_route_segment`] from the pose's transform {R} -> {G}: its sine and cosine are
+/// computed once, not once for each of the samples and bisection steps (same bits).
+fn route_segment_seen(
+    route: &Route,
+    s: f64,
+    world_from_robot: &Transform2,
+    rig: &SensorRig,
+    i: usize,
+    min_len: f64,
+) -> Option<Segment> {
     let [w, l] = rig.footprint;
-    let to_sensor = |u: f64| rig.sensor_from_robot(i, pose.point_in_robot(route.at(u).0));
+    let to_sensor =
+        |u: f64| rig.sensor_from_robot(i, world_from_robot.apply_inverse(route.at(u).0));
     let inside = |c: [f64; 2]| c[0] >= 0.0 && c[0] <= w && c[1] >= 0.0 && c[1] <= l;
     let (lo, hi) = if route.closed() {
         let half = PATH_VIEW_WINDOW.min(0.5 * route.length());
@@ -219,8 +256,9 @@ pub fn visible_segment(c: [f64; 2], r: f64, fp: [f64; 2], min_len: f64) -> Optio
     let [w, l] = fp;
     const EPS: f64 = 1e-12;
     let inside = |p: [f64; 2]| p[0] >= -EPS && p[0] <= w + EPS && p[1] >= -EPS && p[1] <= l + EPS;
-    // (order around the centre, point); at most two per edge.
-    let mut found = [(0.0f64, [0.0f64; 2]); 8];
+    // The crossings inside, at most two per edge, found first and ordered after: the edges'
+    // square roots, and then the points' divisions, do not wait on one another.
+    let mut points = [[0.0f64; 2]; 8];
     let mut n = 0usize;
     for (axis, value) in [(0usize, 0.0), (0, w), (1, 0.0), (1, l)] {
         let d = value - c[axis];
@@ -234,13 +272,18 @@ pub fn visible_segment(c: [f64; 2], r: f64, fp: [f64; 2], min_len: f64) -> Optio
             [[c[0] + h, value], [c[0] - h, value]]
         } {
             if inside(p) {
-                found[n] = (pseudo_angle(p[0] - c[0], p[1] - c[1]), p);
+                points[n] = p;
                 n += 1;
             }
         }
     }
+    // (order around the centre, point).
+    let mut found = [(0.0f64, [0.0f64; 2]); 8];
+    for (f, p) in found.iter_mut().zip(&points[..n]) {
+        *f = (pseudo_angle(p[0] - c[0], p[1] - c[1]), *p);
+    }
     let found = &mut found[..n];
-    found.sort_by(|x, y| x.0.total_cmp(&y.0));
+    sort_small(found);
     // A crossing found twice (at a corner, or a tangent's double root) counts once.
     let mut kept = 0usize;
     for k in 0..found.len() {
@@ -260,20 +303,45 @@ pub fn visible_segment(c: [f64; 2], r: f64, fp: [f64; 2], min_len: f64) -> Optio
     }
     let mut best: Option<Segment> = None;
     let n = ends.len();
+    // The squared chord and its length of the arc from crossing k to the next. With two
+    // crossings (the usual case) both arcs have the same chord, reversed: a - b is -(b - a)
+    // exactly, so its squares and their sum are the same bits, and are computed once.
+    let chord = |k: usize| {
+        let (p0, p1) = (ends[k].1, ends[(k + 1) % n].1);
+        let (dx, dy) = (p1[0] - p0[0], p1[1] - p0[1]);
+        let len2 = dx * dx + dy * dy;
+        (len2, len2.sqrt())
+    };
+    let first = chord(0);
     for k in 0..n {
         let p0 = ends[k].1;
         let p1 = ends[(k + 1) % n].1;
         let wraps = k + 1 == n;
-        if !inside(arc_middle(c, r, p0, p1, wraps)) {
+        let (len2, len) = if k == 0 || n == 2 { first } else { chord(k) };
+        if !inside(arc_middle(c, r, p0, p1, len, wraps)) {
             continue;
         }
-        let (dx, dy) = (p1[0] - p0[0], p1[1] - p0[1]);
-        if dx * dx + dy * dy < min_len * min_len {
+        if len2 < min_len * min_len {
             continue;
         }
         keep_lowest(&mut best, p0, p1);
     }
     best
+}
+
+/// Sorts the crossings by their order around the centre (`f64::total_cmp` of the first
+/// element), stably: the order `sort_by` gives, by insertion in place for the at most eight
+/// crossings there are (no call into the general sort).
+fn sort_small(v: &mut [(f64, [f64; 2])]) {
+    for i in 1..v.len() {
+        let x = v[i];
+        let mut j = i;
+        while j > 0 && v[j - 1].0.total_cmp(&x.0).is_gt() {
+            v[j] = v[j - 1];
+            j -= 1;
+        }
+        v[j] = x;
+    }
 }
 
 /// Keeps in `best` the segment between `p0` and `p1` (tail = the end lower in the image, the
@@ -299,13 +367,13 @@ fn pseudo_angle(dx: f64, dy: f64) -> f64 {
 }
 
 /// The middle of the counter-clockwise arc of the circle (centre `c`, radius `r`) from `p0`
-/// to `p1`. `wraps` says that the arc passes angle 0 (from the last crossing in order to the
-/// first), which, for ends a hair apart, tells the arc of nearly a full turn from the one
-/// of nearly none.
-fn arc_middle(c: [f64; 2], r: f64, p0: [f64; 2], p1: [f64; 2], wraps: bool) -> [f64; 2] {
+/// to `p1`, whose chord `p1 - p0` is `len` long (`sqrt` of its squared components' sum: for
+/// chords of circle-scale lengths it needs none of `hypot`'s care, and costs a fifth).
+/// `wraps` says that the arc passes angle 0 (from the last crossing in order to the first),
+/// which, for ends a hair apart, tells the arc of nearly a full turn from the one of nearly
+/// none.
+fn arc_middle(c: [f64; 2], r: f64, p0: [f64; 2], p1: [f64; 2], len: f64, wraps: bool) -> [f64; 2] {
     let ch = [p1[0] - p0[0], p1[1] - p0[1]];
-    // Chords of circle-scale lengths: `sqrt` needs none of `hypot`'s care (and costs a fifth).
-    let len = (ch[0] * ch[0] + ch[1] * ch[1]).sqrt();
     if len > 1e-6 * r {
         // On the chord's right-hand normal: the arc runs counter-clockwise.
         let k = r / len;
