@@ -77,6 +77,40 @@ fn golden_frames_match() {
     );
 }
 
+/// The GPU raster's views (`render.camera_sampling = "pinhole"`) against the same goldens: on
+/// a CPU adapter `golden_frames_match` checks the views drawn from the floor on the CPU, so
+/// the raster is checked here (on a hardware adapter both are the raster).
+#[test]
+fn raster_views_match_the_goldens() {
+    let mut s = Scene::new(
+        &golden_scenario_with(&["render.camera_sampling=pinhole"]),
+        test_preference(),
+    )
+    .unwrap();
+    assert!(!s.samples_floor());
+    let mut failed = Vec::new();
+    for (name, pose) in [
+        ("start", start_pose()),
+        ("oncircle", on_circle_pose()),
+        ("rotated", rotated_pose()),
+    ] {
+        for (k, v) in s.render_views(&pose, 0.0, 0).unwrap().iter().enumerate() {
+            let path = golden_dir().join(format!("{name}-pixy{}.png", k + 1));
+            let o = golden::compare(v, &path, &Tolerance::default()).unwrap();
+            eprintln!("raster {}", o.summary());
+            if !o.passed() {
+                failed.push(o.summary());
+            }
+        }
+    }
+    assert!(
+        failed.is_empty(),
+        "raster views differ on {}:\n{}",
+        s.adapter(),
+        failed.join("\n")
+    );
+}
+
 #[test]
 fn tolerance_catches_a_one_pixel_shift() {
     // A robot one Pixy2 pixel (1.6 mm) to the side must fail against the unshifted frame;
@@ -117,7 +151,13 @@ fn software_vulkan_and_gl_agree_within_tolerance() {
         );
         return;
     }
-    let open = |sets: &[&str], pref| Scene::new(&golden_scenario_with(sets), pref).unwrap();
+    // The raster on both (on a CPU adapter `auto` would draw the Pixy2 views from the floor
+    // on the CPU, the same bytes on both adapters).
+    let open = |sets: &[&str], pref| {
+        let mut all = vec!["render.camera_sampling=pinhole"];
+        all.extend_from_slice(sets);
+        Scene::new(&golden_scenario_with(&all), pref).unwrap()
+    };
     let mut vk = open(&[], AdapterPreference::Lavapipe);
     let mut vk_follow = open(&["render.overview=follow"], AdapterPreference::Lavapipe);
     let mut gl = open(&[], AdapterPreference::Gl);
