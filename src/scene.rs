@@ -300,6 +300,24 @@ pub type SharedScene = Arc<Mutex<Scene>>;
 pub const FLOOR_TEXEL_M: f64 = 0.001;
 
 /// Whether a fault of this kind is painted into the floor picture while it is active.
+/// Readies the tiled floor for a frame whose views have the levels of detail `lods`: the
+/// coarser levels a footprint needs are made once, on first need, and the colour beyond the
+/// floor follows the renderer's `background`.
+fn prepare_floor_map(
+    map: &mut Arc<FloorMap>,
+    lods: impl Iterator<Item = f64>,
+    background: [u8; 3],
+) {
+    let top = lods.map(f64::ceil).fold(0.0, f64::max);
+    let need = if top > 0.0 { top as usize } else { 0 };
+    if map.level(need.min(map.level_count() - 1)).is_none() {
+        Arc::make_mut(map).ensure_level(need);
+    }
+    if map.background() != background {
+        Arc::make_mut(map).set_background(background);
+    }
+}
+
 /// Whether the ideal pinhole of `sc` may draw its views from the tiled floor (on a CPU
 /// adapter): `render.camera_sampling = "auto"` and no obstacle in the scene (`obstacles`, the
 /// scenario's drawn obstacles), so that nothing but the floor can be in view.
@@ -822,18 +840,8 @@ impl Scene {
             let mut video = match self.floor_map.as_mut() {
                 Some(map) => {
                     let mpt = map.metres_per_texel();
-                    let top = cams
-                        .iter()
-                        .map(|c| floorview::view_lod(c, mpt).ceil())
-                        .fold(0.0, f64::max);
-                    let need = if top > 0.0 { top as usize } else { 0 };
-                    if map.level(need.min(map.level_count() - 1)).is_none() {
-                        Arc::make_mut(map).ensure_level(need);
-                    }
-                    let bg = self.renderer.background();
-                    if map.background() != bg {
-                        Arc::make_mut(map).set_background(bg);
-                    }
+                    let lods = cams.iter().map(|c| floorview::view_lod(c, mpt));
+                    prepare_floor_map(map, lods, self.renderer.background());
                     // Lens overlays are the raster's to draw: a view with one takes it, the
                     // others are drawn from the floor.
                     let plain: Vec<usize> =
@@ -951,16 +959,7 @@ impl Scene {
         }
         let source = match self.floor_map.as_mut() {
             Some(map) => {
-                // The coarser levels a footprint needs are made once, on first need.
-                let top = plans.iter().map(|p| p.lod.ceil()).fold(0.0, f64::max);
-                let need = if top > 0.0 { top as usize } else { 0 };
-                if map.level(need.min(map.level_count() - 1)).is_none() {
-                    Arc::make_mut(map).ensure_level(need);
-                }
-                let bg = self.renderer.background();
-                if map.background() != bg {
-                    Arc::make_mut(map).set_background(bg);
-                }
+                prepare_floor_map(map, plans.iter().map(|p| p.lod), self.renderer.background());
                 FrameSource::Floor(Arc::clone(map))
             }
             None => {

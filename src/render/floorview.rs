@@ -133,24 +133,18 @@ impl ViewPlan<'_> {
     }
 
     /// The one colour every sample with positions in the box `bx` x `by` (texel coordinates,
-    /// inside the floor) takes, when the pyramid tells it for each channel.
+    /// inside the floor) takes, when the pyramid tells it for each channel, or with `texels`
+    /// the texels themselves (for the smallest blocks, in tiles the pyramid calls mixed).
     #[inline(always)]
-    fn uniform_rgb(&self, bx: [f32; 2], by: [f32; 2]) -> Option<[u8; 3]> {
-        Some([
-            self.taps.uniform_box(0, bx, by)?,
-            self.taps.uniform_box(1, bx, by)?,
-            self.taps.uniform_box(2, bx, by)?,
-        ])
-    }
-
-    /// [`Self::uniform_rgb`] from the texels where the pyramid cannot tell.
-    #[inline(always)]
-    fn uniform_rgb_texels(&self, bx: [f32; 2], by: [f32; 2]) -> Option<[u8; 3]> {
-        Some([
-            self.taps.uniform_box_texels(0, bx, by)?,
-            self.taps.uniform_box_texels(1, bx, by)?,
-            self.taps.uniform_box_texels(2, bx, by)?,
-        ])
+    fn uniform_rgb(&self, bx: [f32; 2], by: [f32; 2], texels: bool) -> Option<[u8; 3]> {
+        let one = |ch| {
+            if texels {
+                self.taps.uniform_box_texels(ch, bx, by)
+            } else {
+                self.taps.uniform_box(ch, bx, by)
+            }
+        };
+        Some([one(0)?, one(1)?, one(2)?])
     }
 
     /// Draws the block `r` of `band`.
@@ -179,12 +173,12 @@ impl ViewPlan<'_> {
                 return band.fill(r, self.background);
             }
             if bx[0] >= 0.0 && bx[1] <= w && by[0] >= 0.0 && by[1] <= h {
-                if let Some([cr, cg, cb]) = self.uniform_rgb(bx, by) {
+                if let Some([cr, cg, cb]) = self.uniform_rgb(bx, by, false) {
                     return band.fill(r, [cr, cg, cb, 255]);
                 }
                 // The smallest blocks, in mixed tiles: from the texels themselves.
                 if r.w <= MIN_BLOCK && r.h <= MIN_BLOCK {
-                    if let Some([cr, cg, cb]) = self.uniform_rgb_texels(bx, by) {
+                    if let Some([cr, cg, cb]) = self.uniform_rgb(bx, by, true) {
                         return band.fill(r, [cr, cg, cb, 255]);
                     }
                 }

@@ -635,10 +635,31 @@ impl<'a> FloorTaps<'a> {
     /// next one when blended, when the pyramid can tell.
     #[inline(always)]
     pub(super) fn uniform_box(&self, ch: usize, bx: [f32; 2], by: [f32; 2]) -> Option<u8> {
+        self.uniform_box_by(ch, bx, by, MapLevel::uniform_over)
+    }
+
+    /// [`Self::uniform_box`] told from the texels where the pyramid cannot tell
+    /// ([`MapLevel::uniform_texels`]): for small boxes.
+    #[inline(always)]
+    pub(super) fn uniform_box_texels(&self, ch: usize, bx: [f32; 2], by: [f32; 2]) -> Option<u8> {
+        self.uniform_box_by(ch, bx, by, MapLevel::uniform_texels)
+    }
+
+    /// [`Self::uniform_box`] with `test` the per-level test of a box of top-left texel
+    /// indices (`ch`, `x0`, `x1`, `y0`, `y1`).
+    #[inline(always)]
+    fn uniform_box_by(
+        &self,
+        ch: usize,
+        bx: [f32; 2],
+        by: [f32; 2],
+        test: impl Fn(&MapLevel, usize, usize, usize, usize, usize) -> Option<u8>,
+    ) -> Option<u8> {
         let [xmax, ymax] = self.lim;
         // Texel indices of the samples' top-left texels, as `bilinear` takes them.
         let ix = |u: f32, lim: f32| (u - 0.5).clamp(0.0, lim) as usize;
-        let v = self.level.uniform_over(
+        let v = test(
+            self.level,
             ch,
             ix(bx[0], xmax),
             ix(bx[1], xmax),
@@ -646,7 +667,8 @@ impl<'a> FloorTaps<'a> {
             ix(by[1], ymax),
         )?;
         if let Some((next, scale, lim, _)) = self.next {
-            let other = next.uniform_over(
+            let other = test(
+                next,
                 ch,
                 ix(bx[0] * scale[0], lim[0]),
                 ix(bx[1] * scale[0], lim[0]),
@@ -681,34 +703,6 @@ impl<'a> FloorTaps<'a> {
             s += (c - s) * blend;
         }
         s
-    }
-
-    /// [`Self::uniform_box`] told from the texels where the pyramid cannot tell
-    /// ([`MapLevel::uniform_texels`]): for small boxes.
-    #[inline(always)]
-    pub(super) fn uniform_box_texels(&self, ch: usize, bx: [f32; 2], by: [f32; 2]) -> Option<u8> {
-        let [xmax, ymax] = self.lim;
-        let ix = |u: f32, lim: f32| (u - 0.5).clamp(0.0, lim) as usize;
-        let v = self.level.uniform_texels(
-            ch,
-            ix(bx[0], xmax),
-            ix(bx[1], xmax),
-            ix(by[0], ymax),
-            ix(by[1], ymax),
-        )?;
-        if let Some((next, scale, lim, _)) = self.next {
-            let other = next.uniform_texels(
-                ch,
-                ix(bx[0] * scale[0], lim[0]),
-                ix(bx[1] * scale[0], lim[0]),
-                ix(by[0] * scale[1], lim[1]),
-                ix(by[1] * scale[1], lim[1]),
-            );
-            if other != Some(v) {
-                return None;
-            }
-        }
-        Some(v)
     }
 
     /// The level's texel data of channel `ch` (see [`Self::trilinear`]).
