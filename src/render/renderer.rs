@@ -162,12 +162,45 @@ struct PixyTarget {
 
 struct OverviewTarget {
     resolution: [u32; 2],
-    msaa_view: Option<wgpu::TextureView>,
+    /// The multisampled colour target and its view (`None` without MSAA: the pass draws
+    /// into `resolve` itself).
+    msaa: Option<(wgpu::Texture, wgpu::TextureView)>,
     resolve: wgpu::Texture,
     resolve_view: wgpu::TextureView,
+    depth: wgpu::Texture,
     depth_view: wgpu::TextureView,
     layout: ReadbackLayout,
     buffer: wgpu::Buffer,
+    /// The floor alone, for an overview camera that does not move (see [`FloorCache`]);
+    /// made at the first frame of such a camera.
+    floor_cache: Option<FloorCache>,
+}
+
+/// The overview's floor drawn alone into textures like the target's (the same samples per
+/// pixel and depth), while what that drawing depends on stays as it was ([`FloorCacheKey`]):
+/// a frame of a camera that does not move starts from a copy of it and draws only the robot,
+/// the obstacles and the footprints. The floor's samples are then the bits the floor draw
+/// writes in the frame's own pass, and nothing drawn after them blends with them (every
+/// overview pipeline replaces the samples it passes the depth test on), so the frames are the
+/// same to the bit; on llvmpipe the floor's fragment shading was the larger part of a 640 x
+/// 480 frame.
+struct FloorCache {
+    color: wgpu::Texture,
+    color_view: wgpu::TextureView,
+    depth: wgpu::Texture,
+    depth_view: wgpu::TextureView,
+    /// What the textures hold the floor for; `None` until first drawn.
+    key: Option<FloorCacheKey>,
+}
+
+/// What the overview's floor drawing depends on: the floor texture's contents, the camera's
+/// uniform block (view, image and floor sizes), the colour beyond the floor and the sampler.
+#[derive(Clone, PartialEq)]
+struct FloorCacheKey {
+    floor_generation: u64,
+    uniform: Vec<u8>,
+    background: [u8; 3],
+    anisotropic: bool,
 }
 
 struct Pipelines {
@@ -250,6 +283,13 @@ pub struct Renderer {
     background: [u8; 3],
     /// Largest floor texture side to upload, texels (besides the device's own limit).
     floor_limit: u32,
+    /// Counts the changes of the floor texture's contents (a new floor, an updated region, an
+    /// upload), so that the overview's [`FloorCache`] knows when it is stale.
+    floor_generation: u64,
+    /// Whether an overview camera that does not move draws its floor once ([`FloorCache`]).
+    overview_floor_cache: bool,
+    /// Whether the backend can ([`FloorCache`] is never used where not).
+    floor_cache_supported: bool,
 }
 
 impl std::fmt::Debug for Renderer {
@@ -474,6 +514,10 @@ impl Renderer {
             }
         };
         let pipes = Self::pipelines(device, &camera_layout, &floor_layout, overview_samples);
+        // On wgpu's GL backend the overview's targets with the copy usage (which makes them
+        // textures rather than renderbuffers there) gave wrong frames, every pixel: there the
+        // floor is drawn in every frame, into the targets as they were.
+        let floor_cache_supported = ctx.info().backend != "gl";
         let floor = match floor {
             Cow::Owned(spec) if lazy => Self::pending_floor(&ctx, spec, u32::MAX),
             floor => Self::upload_floor(&ctx, &floor_layout, &samplers, floor, u32::MAX)?,
@@ -495,6 +539,9 @@ impl Renderer {
             obstacle_mesh: Vec::new(),
             background: DEFAULT_BACKGROUND_RGB,
             floor_limit: u32::MAX,
+            floor_generation: 0,
+            overview_floor_cache: floor_cache_supported,
+            floor_cache_supported,
         })
     }
 
@@ -851,6 +898,7 @@ impl Renderer {
             self.floor.first_level,
         )?;
         self.floor.texture = Some(texture);
+        self.floor_generation += 1;
         Ok(())
     }
 
@@ -959,6 +1007,21 @@ impl Renderer {
         self.background
     }
 
+    /// Whether an overview camera that does not move (`TopDown`, `Fixed`) draws the floor
+    /// once and starts each frame from a copy of it, redrawing it only when the floor, the
+    /// background or the camera changes; on by default, and never on wgpu's GL backend
+    /// (there the targets it needs gave wrong frames). The frames are the same bytes
+    /// either way (the floor's samples are the bits its own draw writes, and no later draw
+    /// blends with them); off, every frame draws its floor (for tests and comparisons).
+    pub fn set_overview_floor_cache(&mut self, on: bool) {
+        self.overview_floor_cache = on && self.floor_cache_supported;
+        if !on {
+            if let Some(t) = self.overview.as_mut() {
+                t.floor_cache = None;
+            }
+        }
+    }
+
     /// Sets the colour shown beyond the floor's edge (8-bit RGB).
     pub fn set_background(&mut self, rgb: [u8; 3]) {
         self.background = rgb;
@@ -978,6 +1041,7 @@ impl Renderer {
             )
         })?;
         self.floor = gpu;
+        self.floor_generation += 1;
         Ok(())
     }
 
@@ -991,6 +1055,7 @@ impl Renderer {
         rect: TexelRect,
     ) -> Result<(), RenderError> {
         let cur = self.floor.dims[0];
+        self.floor_generation += 1;
         if image.rgba.dimensions() != cur {
             return Err(RenderError::InvalidFloor(format!(
                 "updated floor image is {:?} texels, the floor is {:?}; use set_floor to resize",
@@ -1372,39 +1437,39 @@ impl Renderer {
             })
         };
         let samples = self.overview_samples;
+        // COPY_DST: a frame may start from a copy of the floor cache.
+        let target = if self.floor_cache_supported {
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_DST
+        } else {
+            wgpu::TextureUsages::RENDER_ATTACHMENT
+        };
         let resolve = tex(
             "overview",
             COLOR_FORMAT,
             1,
-            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            target | wgpu::TextureUsages::COPY_SRC,
         );
-        let msaa_view = (samples > 1).then(|| {
-            tex(
-                "overview msaa",
-                COLOR_FORMAT,
-                samples,
-                wgpu::TextureUsages::RENDER_ATTACHMENT,
-            )
-            .create_view(&wgpu::TextureViewDescriptor::default())
+        let view = |t: &wgpu::Texture| t.create_view(&wgpu::TextureViewDescriptor::default());
+        let msaa = (samples > 1).then(|| {
+            let t = tex("overview msaa", COLOR_FORMAT, samples, target);
+            let v = view(&t);
+            (t, v)
         });
-        let depth_view = tex(
-            "overview depth",
-            DEPTH_FORMAT,
-            samples,
-            wgpu::TextureUsages::RENDER_ATTACHMENT,
-        )
-        .create_view(&wgpu::TextureViewDescriptor::default());
-        let resolve_view = resolve.create_view(&wgpu::TextureViewDescriptor::default());
+        let depth = tex("overview depth", DEPTH_FORMAT, samples, target);
+        let depth_view = view(&depth);
+        let resolve_view = view(&resolve);
         let layout = ReadbackLayout::new(w, h, 4)?;
         let buffer = readback_buffer(&self.ctx, "overview readback", &layout);
         self.overview = Some(OverviewTarget {
             resolution,
-            msaa_view,
+            msaa,
             resolve,
             resolve_view,
+            depth,
             depth_view,
             layout,
             buffer,
+            floor_cache: None,
         });
         Ok(())
     }
@@ -1453,21 +1518,95 @@ impl Renderer {
             .upload(&self.ctx, bytemuck::cast_slice(&verts))
             .cloned();
         let clear = self.clear_color();
+        let anisotropic = !matches!(cam.placement, OverviewPlacement::TopDown { .. });
+        // A camera that follows the robot sees another floor every frame: a cache of it would
+        // only add a copy.
+        let cached =
+            self.overview_floor_cache && !matches!(cam.placement, OverviewPlacement::Follow { .. });
+        let key = FloorCacheKey {
+            floor_generation: self.floor_generation,
+            uniform: bytemuck::bytes_of(&u).to_vec(),
+            background: self.background,
+            anisotropic,
+        };
+        if let Some(t) = self.overview.as_mut() {
+            if cached && t.floor_cache.is_none() {
+                t.floor_cache = Some(FloorCache::new(
+                    &self.ctx.device,
+                    t.resolution,
+                    self.overview_samples,
+                ));
+            }
+        }
         let target = self
             .overview
             .as_ref()
             .ok_or(ReadbackError::NoTarget("overview"))?;
         let floor = self.floor.uploaded()?;
+        let floor_group = if anisotropic {
+            &floor.bind_group_aniso
+        } else {
+            &floor.bind_group
+        };
+        let offset = (OVERVIEW_SLOT * self.uniform_stride) as u32;
+        let draw_floor = |pass: &mut wgpu::RenderPass<'_>| {
+            pass.set_pipeline(&self.pipes.overview_floor);
+            pass.set_bind_group(0, &self.uniform_group, &[offset]);
+            pass.set_bind_group(1, floor_group, &[]);
+            pass.draw(0..4, 0..1);
+        };
         let mut encoder = self
             .ctx
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("overview"),
             });
+        let cache = target.floor_cache.as_ref().filter(|_| cached);
+        let stale = cache.is_some_and(|c| c.key.as_ref() != Some(&key));
+        if let Some(c) = cache {
+            if stale {
+                let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("overview floor cache"),
+                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                        view: &c.color_view,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(clear),
+                            store: wgpu::StoreOp::Store,
+                        },
+                    })],
+                    depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                        view: &c.depth_view,
+                        depth_ops: Some(wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(1.0),
+                            store: wgpu::StoreOp::Store,
+                        }),
+                        stencil_ops: None,
+                    }),
+                    timestamp_writes: None,
+                    occlusion_query_set: None,
+                    multiview_mask: None,
+                });
+                draw_floor(&mut pass);
+            }
+            let color = target.msaa.as_ref().map_or(&target.resolve, |m| &m.0);
+            let size = c.color.size();
+            encoder.copy_texture_to_texture(c.color.as_image_copy(), color.as_image_copy(), size);
+            encoder.copy_texture_to_texture(
+                c.depth.as_image_copy(),
+                target.depth.as_image_copy(),
+                size,
+            );
+        }
         {
-            let (view, resolve_target) = match &target.msaa_view {
-                Some(msaa) => (msaa, Some(&target.resolve_view)),
+            let (view, resolve_target) = match &target.msaa {
+                Some((_, msaa)) => (msaa, Some(&target.resolve_view)),
                 None => (&target.resolve_view, None),
+            };
+            let (load, depth_load) = match cache {
+                Some(_) => (wgpu::LoadOp::Load, wgpu::LoadOp::Load),
+                None => (wgpu::LoadOp::Clear(clear), wgpu::LoadOp::Clear(1.0)),
             };
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("overview"),
@@ -1476,24 +1615,25 @@ impl Renderer {
                     depth_slice: None,
                     resolve_target,
                     ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(clear),
+                        load,
                         store: wgpu::StoreOp::Store,
                     },
                 })],
-                depth_stencil_attachment: Some(cleared_depth(&target.depth_view)),
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &target.depth_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: depth_load,
+                        store: wgpu::StoreOp::Discard,
+                    }),
+                    stencil_ops: None,
+                }),
                 timestamp_writes: None,
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            let offset = (OVERVIEW_SLOT * self.uniform_stride) as u32;
-            let floor_group = match cam.placement {
-                OverviewPlacement::TopDown { .. } => &floor.bind_group,
-                _ => &floor.bind_group_aniso,
-            };
-            pass.set_pipeline(&self.pipes.overview_floor);
-            pass.set_bind_group(0, &self.uniform_group, &[offset]);
-            pass.set_bind_group(1, floor_group, &[]);
-            pass.draw(0..4, 0..1);
+            if cache.is_none() {
+                draw_floor(&mut pass);
+            }
             if let Some(buf) = mesh_buffer.as_ref() {
                 pass.set_vertex_buffer(0, buf.slice(..));
                 if body_n > 0 {
@@ -1511,9 +1651,46 @@ impl Renderer {
         let layout = target.layout;
         copy_to_readback(&mut encoder, &target.resolve, &target.buffer, &layout);
         self.ctx.queue.submit(Some(encoder.finish()));
-        with_mapped(&self.ctx, &target.buffer, layout.buffer_size(), |bytes| {
+        let image = with_mapped(&self.ctx, &target.buffer, layout.buffer_size(), |bytes| {
             to_image(layout.width, layout.height, layout.unpad(bytes)?)
-        })
+        });
+        if stale {
+            if let Some(c) = self.overview.as_mut().and_then(|t| t.floor_cache.as_mut()) {
+                c.key = Some(key);
+            }
+        }
+        image
+    }
+}
+
+impl FloorCache {
+    /// Textures for the floor of a `resolution` overview with `samples` samples per pixel.
+    fn new(device: &wgpu::Device, resolution: [u32; 2], samples: u32) -> Self {
+        let tex = |label: &str, format| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d {
+                    width: resolution[0],
+                    height: resolution[1],
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: samples,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                view_formats: &[],
+            })
+        };
+        let color = tex("overview floor cache", COLOR_FORMAT);
+        let depth = tex("overview floor cache depth", DEPTH_FORMAT);
+        Self {
+            color_view: color.create_view(&wgpu::TextureViewDescriptor::default()),
+            depth_view: depth.create_view(&wgpu::TextureViewDescriptor::default()),
+            color,
+            depth,
+            key: None,
+        }
     }
 }
 

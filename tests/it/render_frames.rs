@@ -399,6 +399,103 @@ fn painted_floor_region_update_matches_a_full_upload() {
         .is_err());
 }
 
+/// The overview of a camera that does not move starts from a copy of its floor drawn once:
+/// the same bytes as a frame that draws its floor, at every pose, and after the floor, the
+/// background or the camera changed (the copy is then redrawn).
+#[test]
+fn the_overview_from_its_floor_cache_is_the_overview_drawn_whole() {
+    let (sc, track) = (scenario(), circle());
+    let spec = FloorSpec::circle(
+        sc.floor.size,
+        track.center,
+        track.radius,
+        track.line_width,
+        sc.floor.color,
+        sc.floor.line_color,
+        0.004,
+    )
+    .unwrap();
+    let pref = test_preference();
+    let mut cached = Renderer::new(pref, &spec).unwrap();
+    let mut whole = Renderer::new(pref, &spec).unwrap();
+    whole.set_overview_floor_cache(false);
+    let top = OverviewCamera::default();
+    let oblique = OverviewCamera {
+        placement: pixytrack::render::OverviewPlacement::Fixed {
+            eye: [-1.0, -2.5, 2.0],
+            target: [0.0, 0.0, 0.0],
+            fov_y_deg: 60.0,
+        },
+        resolution: [320, 240],
+        outline_px: 2.0,
+    };
+    let robot = |pose: pixytrack::geometry::Pose| RobotDraw {
+        pose,
+        footprints: cams(pose)
+            .iter()
+            .map(PixyCamera::footprint_corners)
+            .collect(),
+        ..RobotDraw::default()
+    };
+    let poses = [start_pose(), rotated_pose(), on_circle_pose(), start_pose()];
+    let check = |cached: &mut Renderer, whole: &mut Renderer, what: &str| {
+        let mut frames = Vec::new();
+        for cam in [&top, &oblique] {
+            for (k, &pose) in poses.iter().enumerate() {
+                let a = cached.render_overview(cam, &robot(pose)).unwrap();
+                let b = whole.render_overview(cam, &robot(pose)).unwrap();
+                assert!(
+                    a == b,
+                    "{what}: {:?}, pose {k}: the cached floor's frame differs",
+                    cam.placement
+                );
+                frames.push(a);
+            }
+        }
+        frames
+    };
+    let before = check(&mut cached, &mut whole, "first frames");
+    assert!(
+        before[0] != before[1],
+        "the robot moved between poses 0 and 1"
+    );
+    assert!(before[0] == before[3], "the same pose gives the same frame");
+
+    // A gap painted into the line: the copy of the old floor must not be used.
+    let mut painted: FloorImage = spec.image.clone();
+    let rect = painted.paint_ring_arc(
+        track.center,
+        track.radius,
+        track.line_width + 0.01,
+        (-30f64).to_radians(),
+        (30f64).to_radians(),
+        sc.floor.color,
+        1.0,
+    );
+    for r in [&mut cached, &mut whole] {
+        r.update_floor_region(&painted, rect).unwrap();
+    }
+    let after = check(&mut cached, &mut whole, "painted floor");
+    assert!(
+        after[0] != before[0],
+        "the painted gap shows in the overview"
+    );
+
+    // Another colour beyond the floor, and a new floor.
+    for r in [&mut cached, &mut whole] {
+        r.set_background([200, 40, 40]);
+    }
+    let red = check(&mut cached, &mut whole, "background");
+    assert!(
+        red[0] != after[0],
+        "the background shows in the top-down margin"
+    );
+    for r in [&mut cached, &mut whole] {
+        r.set_floor(&spec).unwrap();
+    }
+    check(&mut cached, &mut whole, "new floor");
+}
+
 #[test]
 #[ignore = "run as a child process by no_adapter_is_one_clear_line"]
 fn child_no_adapter() {
