@@ -243,10 +243,10 @@ fn draw_inset(frame: &mut RgbaImage, rect: Rect, inset: &RgbaImage, overlay: &In
         let scaled = if inset.dimensions() == (rect.w, rect.h) {
             inset.clone()
         } else {
-            imageops::resize(inset, rect.w, rect.h, imageops::FilterType::Triangle)
+            resize_triangle(inset, rect.w, rect.h)
         };
         // The camera image is opaque: copy it rather than blending.
-        imageops::replace(frame, &scaled, i64::from(rect.x), i64::from(rect.y));
+        replace(frame, &scaled, i64::from(rect.x), i64::from(rect.y));
     }
 
     // 1 px border just outside the image area.
@@ -345,6 +345,94 @@ fn draw_inset(frame: &mut RgbaImage, rect: Rect, inset: &RgbaImage, overlay: &In
     sub.finish();
 }
 
+/// `imageops::resize(src, w, h, FilterType::Triangle)`, to the bit, without its per-pixel
+/// accessors: the same separable filter (rows first, into f32, then columns, rounded), the
+/// same weights and the same sums in the same order, on rows of the raw buffers. It was a
+/// twentieth of a video run's time. `src` must not be empty.
+fn resize_triangle(src: &RgbaImage, w: u32, h: u32) -> RgbaImage {
+    let (sw, sh) = src.dimensions();
+    // For each output position: the first input one and the normalised weights (image's
+    // `vertical_sample` and `horizontal_sample`, whose kernel is the triangle of support 1).
+    let taps = |n_in: u32, n_out: u32| -> Vec<(usize, Vec<f32>)> {
+        let ratio = n_in as f32 / n_out as f32;
+        let sratio = if ratio < 1.0 { 1.0 } else { ratio };
+        let support = sratio;
+        (0..n_out)
+            .map(|o| {
+                let centre = (o as f32 + 0.5) * ratio;
+                let left = ((centre - support).floor() as i64).clamp(0, i64::from(n_in) - 1);
+                let right = ((centre + support).ceil() as i64).clamp(left + 1, i64::from(n_in));
+                let centre = centre - 0.5;
+                let mut ws: Vec<f32> = (left..right)
+                    .map(|i| {
+                        let x = ((i as f32 - centre) / sratio).abs();
+                        if x < 1.0 {
+                            1.0 - x
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect();
+                let sum = ws.iter().fold(0.0f32, |a, &b| a + b);
+                ws.iter_mut().for_each(|w| *w /= sum);
+                (left as usize, ws)
+            })
+            .collect()
+    };
+    let (sw_px, w_px) = (sw as usize * 4, w as usize * 4);
+    let raw = src.as_raw();
+    // Rows first: h rows of sw pixels, f32.
+    let mut tmp = vec![0.0f32; sw_px * h as usize];
+    for (row, (left, ws)) in tmp.chunks_exact_mut(sw_px).zip(taps(sh, h)) {
+        for (i, &wt) in ws.iter().enumerate() {
+            let src_row = &raw[(left + i) * sw_px..][..sw_px];
+            for (t, &v) in row.iter_mut().zip(src_row) {
+                *t += f32::from(v) * wt;
+            }
+        }
+    }
+    // Then columns, rounded to 8 bits.
+    let cols = taps(sw, w);
+    let mut out = vec![0u8; w_px * h as usize];
+    for (out_row, row) in out.chunks_exact_mut(w_px).zip(tmp.chunks_exact(sw_px)) {
+        for (px, (left, ws)) in out_row.chunks_exact_mut(4).zip(&cols) {
+            let mut t = [0.0f32; 4];
+            for (i, &wt) in ws.iter().enumerate() {
+                let p = &row[(left + i) * 4..][..4];
+                for k in 0..4 {
+                    t[k] += p[k] * wt;
+                }
+            }
+            for k in 0..4 {
+                px[k] = t[k].clamp(0.0, 255.0).round() as u8;
+            }
+        }
+    }
+    RgbaImage::from_raw(w, h, out).expect("the buffer is w x h pixels")
+}
+
+/// `imageops::replace(frame, src, x, y)`, to the bit: `src` copied into `frame` at (x, y) px,
+/// clipped to the frame, a row slice at a time rather than a pixel at a time.
+fn replace(frame: &mut RgbaImage, src: &RgbaImage, x: i64, y: i64) {
+    let (fw, fh) = (i64::from(frame.width()), i64::from(frame.height()));
+    let (sw, sh) = (i64::from(src.width()), i64::from(src.height()));
+    // The source's columns and rows that land inside the frame.
+    let (sx0, sx1) = ((-x).clamp(0, sw), (fw - x).clamp(0, sw));
+    let (sy0, sy1) = ((-y).clamp(0, sh), (fh - y).clamp(0, sh));
+    if sx0 >= sx1 || sy0 >= sy1 {
+        return;
+    }
+    let (fwu, swu) = (fw as usize * 4, sw as usize * 4);
+    let len = (sx1 - sx0) as usize * 4;
+    let dst = frame.as_mut();
+    let raw = src.as_raw();
+    for sy in sy0..sy1 {
+        let d = (sy + y) as usize * fwu + (sx0 + x) as usize * 4;
+        let s = sy as usize * swu + sx0 as usize * 4;
+        dst[d..d + len].copy_from_slice(&raw[s..s + len]);
+    }
+}
+
 /// Draws onto a rectangle of a frame through a scratch image, so lines are clipped to the
 /// rectangle (the helpers clip to their image).
 struct SubImage<'a> {
@@ -386,7 +474,7 @@ impl<'a> SubImage<'a> {
     }
 
     fn finish(self) {
-        imageops::replace(
+        replace(
             self.frame,
             &self.img,
             i64::from(self.rect.x.max(0)),
@@ -398,6 +486,65 @@ impl<'a> SubImage<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An image of pseudo-random pixels (every channel, alpha too).
+    fn noise(w: u32, h: u32, seed: u32) -> RgbaImage {
+        let mut s = seed;
+        RgbaImage::from_fn(w, h, |_, _| {
+            let mut c = [0u8; 4];
+            for v in &mut c {
+                s = s.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+                *v = (s >> 16) as u8;
+            }
+            Rgba(c)
+        })
+    }
+
+    #[test]
+    fn resize_triangle_is_images_resize_to_the_bit() {
+        // Down (the insets: 316 x 208 into a 640 x 480 frame's strip), up, one way only, odd.
+        for (k, (sw, sh, w, h)) in [
+            (316, 208, 200, 132),
+            (316, 208, 97, 64),
+            (50, 30, 151, 93),
+            (40, 40, 40, 17),
+            (33, 7, 8, 7),
+            (1, 1, 5, 3),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let src = noise(sw, sh, k as u32 + 1);
+            let want = imageops::resize(&src, w, h, imageops::FilterType::Triangle);
+            assert_eq!(
+                resize_triangle(&src, w, h).as_raw(),
+                want.as_raw(),
+                "{sw} x {sh} -> {w} x {h}"
+            );
+        }
+    }
+
+    #[test]
+    fn replace_is_images_replace_clipped_on_every_side() {
+        let frame = noise(20, 12, 7);
+        let src = noise(6, 5, 8);
+        for (x, y) in [
+            (0, 0),
+            (3, 4),
+            (-2, -3),
+            (17, 9),
+            (-6, 0),
+            (20, 12),
+            (-10, -10),
+            (15, -4),
+        ] {
+            let mut want = frame.clone();
+            imageops::replace(&mut want, &src, x, y);
+            let mut got = frame.clone();
+            replace(&mut got, &src, x, y);
+            assert_eq!(got, want, "at ({x}, {y})");
+        }
+    }
 
     fn blank(w: u32, h: u32) -> RgbaImage {
         RgbaImage::from_pixel(w, h, Rgba([0, 0, 0, 255]))

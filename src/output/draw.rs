@@ -62,9 +62,25 @@ pub fn fill_rect(img: &mut RgbaImage, rect: Rect, rgba: Rgba<u8>) {
     let y0 = i64::from(rect.y).clamp(0, h);
     let x1 = (i64::from(rect.x) + i64::from(rect.w)).clamp(0, w);
     let y1 = (i64::from(rect.y) + i64::from(rect.h)).clamp(0, h);
-    for y in y0..y1 {
-        for x in x0..x1 {
-            blend(img, x as u32, y as u32, rgba, 1.0);
+    if x0 >= x1 || y0 >= y1 {
+        return;
+    }
+    // What `blend` makes of each byte value of a channel under this colour: a channel's
+    // result depends on its own byte only (the alpha's on the alpha's), so a table of the 256
+    // values, made by `blend` itself, gives every pixel its bits without the float maths.
+    let mut table = RgbaImage::from_fn(256, 1, |v, _| Rgba([v as u8; 4]));
+    for v in 0..256 {
+        blend(&mut table, v, 0, rgba, 1.0);
+    }
+    let table = table.into_raw();
+    let pitch = img.width() as usize * 4;
+    let (a, b) = (x0 as usize * 4, x1 as usize * 4);
+    let raw: &mut [u8] = img.as_mut();
+    for y in y0 as usize..y1 as usize {
+        for px in raw[y * pitch + a..y * pitch + b].chunks_exact_mut(4) {
+            for k in 0..4 {
+                px[k] = table[usize::from(px[k]) * 4 + k];
+            }
         }
     }
 }
@@ -425,6 +441,42 @@ pub fn draw_text(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fill_rect_is_blend_at_every_pixel() {
+        let mut seed = 99u32;
+        let img = RgbaImage::from_fn(13, 9, |_, _| {
+            let mut c = [0u8; 4];
+            for v in &mut c {
+                seed = seed.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+                *v = (seed >> 16) as u8;
+            }
+            Rgba(c)
+        });
+        let rect = Rect {
+            x: -2,
+            y: 3,
+            w: 9,
+            h: 10,
+        };
+        for c in [
+            [10, 200, 90, 0],
+            [10, 200, 90, 1],
+            [250, 3, 77, 140],
+            [1, 2, 3, 255],
+        ] {
+            let c = Rgba(c);
+            let mut want = img.clone();
+            for y in 3..9 {
+                for x in 0..7 {
+                    blend(&mut want, x, y, c, 1.0);
+                }
+            }
+            let mut got = img.clone();
+            fill_rect(&mut got, rect, c);
+            assert_eq!(got, want, "colour {c:?}");
+        }
+    }
 
     fn blank(w: u32, h: u32) -> RgbaImage {
         RgbaImage::from_pixel(w, h, Rgba([0, 0, 0, 255]))
