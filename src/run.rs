@@ -63,6 +63,10 @@ pub struct RunOptions {
     /// Keep every log row in [`RunReport::rows`] (tests, short runs: memory grows with the
     /// duration, about 0.5 kB a row); otherwise rows only stream to `log.csv`.
     pub keep_rows: bool,
+    /// Time the stages (physics, sensing, control) for [`RunReport::times`] (`pixytrack
+    /// bench`): four reads of the wall clock a tick, 15 % of a tick of the kinematic plant
+    /// with truth sensing. Off, [`RunReport::times`] is zero; nothing else changes.
+    pub stage_times: bool,
 }
 
 impl RunOptions {
@@ -75,6 +79,7 @@ impl RunOptions {
             stop: None,
             adapter: AdapterPreference::Auto,
             keep_rows: false,
+            stage_times: false,
         }
     }
 
@@ -96,6 +101,7 @@ impl Default for RunOptions {
             stop: None,
             adapter: AdapterPreference::Auto,
             keep_rows: false,
+            stage_times: false,
         }
     }
 }
@@ -109,7 +115,7 @@ pub struct RunReport {
     pub trace: Trace,
     /// The summary (also written as `summary.json`).
     pub summary: Summary,
-    /// Wall time per stage.
+    /// Wall time per stage (zero unless [`RunOptions::stage_times`] was set).
     pub times: StageTimes,
     /// Wall time per stage inside the sensing model (render, extraction, estimation), s.
     pub sensing_stages: Vec<(&'static str, f64)>,
@@ -565,7 +571,10 @@ pub fn run_live(
         Simulation::with_env(sc, opts.adapter, &env)
     };
     let mut sim = match made {
-        Ok(sim) => sim,
+        Ok(mut sim) => {
+            sim.set_stage_clocks(opts.stage_times);
+            sim
+        }
         // Stopped while it was set up (painting a large floor): the run ends as
         // `interrupted`, with its summary.
         Err(e) if token.is_requested() || crate::stop::is_stop(&e) => {

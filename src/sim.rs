@@ -161,8 +161,11 @@ pub struct Simulation {
     sensed_at: Option<Instant>,
     /// The route's nearest point to the robot at the due control tick.
     near: Option<crate::geometry::path::Nearest>,
-    /// Wall time per stage.
+    /// Wall time per stage (zero while the stage clocks are off, see
+    /// [`Self::set_stage_clocks`]).
     pub times: StageTimes,
+    /// Whether the stages are timed (four clock reads a tick).
+    stage_clocks: bool,
 }
 
 /// What a control tick decided, with the plant state it decided at: what its log row is
@@ -256,7 +259,21 @@ impl Simulation {
             sensed_at: None,
             near: None,
             times: StageTimes::default(),
+            stage_clocks: true,
         }
+    }
+
+    /// Times the stages ([`Self::times`]) or not; on by default. Timing takes four reads of
+    /// the wall clock a tick, which were 15 % of the time of a tick of the kinematic plant
+    /// with truth sensing (0.13 of 0.88 us); a run that reports no stage times (a run of the
+    /// command line, a sweep) turns it off. Nothing simulated depends on it.
+    pub fn set_stage_clocks(&mut self, on: bool) {
+        self.stage_clocks = on;
+    }
+
+    /// The wall clock now, when the stages are timed.
+    fn stage_clock(&self) -> Option<Instant> {
+        self.stage_clocks.then(Instant::now)
     }
 
     /// The scenario being run.
@@ -383,7 +400,7 @@ impl Simulation {
                 // The clock read that ends the sensing starts the control of the same step
                 // (one read fewer a tick; what lies between, the reading's queueing, is
                 // control's).
-                self.sensed_at = Some(self.sense()?);
+                self.sensed_at = self.sense()?;
                 self.sense_k += 1;
                 self.sense_step = tick_step(self.sense_k, self.sc.sensors.rate, self.dt);
             }
@@ -429,9 +446,11 @@ impl Simulation {
         let i = self.step;
         let next = self.sense_step.min(self.ctrl_step).min(self.total_steps);
         if next > i {
-            let t0 = start.unwrap_or_else(Instant::now);
+            let t0 = start.or_else(|| self.stage_clock());
             let r = self.plant.step_many(self.dt, next - i);
-            self.times.physics += t0.elapsed().as_secs_f64();
+            if let Some(t0) = t0 {
+                self.times.physics += t0.elapsed().as_secs_f64();
+            }
             self.step = next;
             if let Err(e) = r {
                 self.warnings.push(e.to_string());
@@ -466,9 +485,9 @@ impl Simulation {
         Ok(rows)
     }
 
-    /// Senses, and returns when the sensing ended.
-    fn sense(&mut self) -> Result<Instant, SimError> {
-        let t0 = Instant::now();
+    /// Senses, and returns when the sensing ended (when the stages are timed).
+    fn sense(&mut self) -> Result<Option<Instant>, SimError> {
+        let t0 = self.stage_clock();
         let t = self.time();
         let plant = self.plant.as_ref();
         let reading = self
@@ -476,8 +495,11 @@ impl Simulation {
             .sense_at(t, plant.state(), &plant.world_from_robot(), &|s| {
                 plant.chassis_at(s)
             })?;
-        let end = Instant::now();
-        self.times.sensing += (end - t0).as_secs_f64();
+        let end = t0.map(|t0| {
+            let end = Instant::now();
+            self.times.sensing += (end - t0).as_secs_f64();
+            end
+        });
         if self.sense_k == 0 && self.sc.sensors.model != crate::config::SensorModel::Truth {
             // Assumption 1 is about the geometry at t = 0 (a real Pixy2 reports its first
             // valid vector only on its second frame), so it is checked on ideal segments.
@@ -511,7 +533,7 @@ impl Simulation {
         start: Option<Instant>,
         wheels: Option<[f64; 2]>,
     ) -> (Decided, Option<Instant>) {
-        let t0 = start.unwrap_or_else(Instant::now);
+        let t0 = start.or_else(|| self.stage_clock());
         // The reading is read where it lies in the queue, not copied out of it: the controller
         // sees it by reference, and the row copies the parts it logs.
         let e = self
@@ -601,13 +623,16 @@ impl Simulation {
             vw,
             ext,
         };
-        let end = Instant::now();
-        self.times.control += (end - t0).as_secs_f64();
+        let end = t0.map(|t0| {
+            let end = Instant::now();
+            self.times.control += (end - t0).as_secs_f64();
+            end
+        });
         if self.obstacles {
             self.check_stuck(decided.state.pose, vw[0]);
             return (decided, None);
         }
-        (decided, Some(end))
+        (decided, end)
     }
 
     /// The log row of a control tick, from what it decided ([`Self::control`]); also adds

@@ -45,7 +45,11 @@ struct BenchReport {
     camera: Option<serde_json::Value>,
     adapter: Option<serde_json::Value>,
     simulated_s: f64,
+    /// Wall time of the rate's run.
     wall_s: f64,
+    /// Wall time of the stage table's run (the same run, or one with the stage clocks: see
+    /// [`TIMED_RATE_FROM_US`]).
+    stages_wall_s: f64,
     simulated_s_per_wall_s: f64,
     steps: u64,
     ticks: usize,
@@ -78,17 +82,23 @@ pub fn execute(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         stop: None,
         adapter,
         keep_rows: false,
+        stage_times: false,
     };
-    let mut best: Option<(f64, pixytrack::run::RunReport)> = None;
-    for _ in 0..a.repeat.max(1) {
-        let t0 = Instant::now();
-        let r = run(&sc, &opts, |_| {})?;
-        let wall = t0.elapsed().as_secs_f64();
-        if best.as_ref().is_none_or(|(b, _)| wall < *b) {
-            best = Some((wall, r));
-        }
-    }
-    let (wall, r) = best.expect("at least one repetition");
+    // The best of `repeat` runs with the stage clocks: the stage table.
+    let timed = RunOptions {
+        stage_times: true,
+        ..opts.clone()
+    };
+    let (stage_wall, r) = best_of(&sc, &timed, a.repeat)?;
+    // The rate: of the same runs where a tick is slow enough that the clocks are lost in it,
+    // else of as many runs without them (a run of the command line or a sweep reads no clock).
+    let tick_us = 1e6 * stage_wall / r.summary.ticks.max(1) as f64;
+    let untimed = tick_us < TIMED_RATE_FROM_US;
+    let wall = if untimed {
+        best_of(&sc, &opts, a.repeat)?.0
+    } else {
+        stage_wall
+    };
     if a.video {
         let _ = std::fs::remove_dir_all(&tmp);
     }
@@ -103,7 +113,7 @@ pub fn execute(a: &BenchArgs) -> anyhow::Result<ExitCode> {
     if a.video {
         stages.push(("video".to_string(), r.video_time));
     }
-    let other = wall - r.times.physics - r.times.sensing - r.times.control - r.video_time;
+    let other = stage_wall - r.times.physics - r.times.sensing - r.times.control - r.video_time;
     stages.push(("other (log, setup)".to_string(), other));
     let peak = peak_rss_kib().map(|kb| kb as f64 / 1024.0);
     if a.json {
@@ -115,6 +125,7 @@ pub fn execute(a: &BenchArgs) -> anyhow::Result<ExitCode> {
             adapter: r.summary.adapter.clone(),
             simulated_s: sim_s,
             wall_s: wall,
+            stages_wall_s: stage_wall,
             simulated_s_per_wall_s: sim_s / wall,
             steps: r.summary.steps,
             ticks: r.summary.ticks,
@@ -151,6 +162,12 @@ pub fn execute(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         r.summary.steps,
         r.summary.steps as f64 / wall
     );
+    if untimed {
+        println!(
+            "(the rate of runs without the stage clocks; the stages below are of runs with \
+             them, {stage_wall:.4} s wall)"
+        );
+    }
     println!("{:<20} {:>10}   {:>10}", "stage", "total s", "us / tick");
     for (name, x) in &stages {
         println!("{name:<20} {x:>10.4}   {:>10.2}", per_tick(*x));
@@ -162,6 +179,30 @@ pub fn execute(a: &BenchArgs) -> anyhow::Result<ExitCode> {
         println!("peak memory (resident): {mib:.1} MiB");
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// A tick that takes at least this long (wall, us) makes the stage clocks' four reads (about
+/// 0.13 us on a 2-core VM) a thousandth of it or less, and the runs that timed the stages give
+/// the rate too; a faster tick (the kinematic plant, truth or geometric sensing: 0.9 us) is
+/// rated by runs without them.
+const TIMED_RATE_FROM_US: f64 = 130.0;
+
+/// The fastest of `repeat` (at least one) runs: its wall time (s) and report.
+fn best_of(
+    sc: &pixytrack::config::Scenario,
+    opts: &RunOptions,
+    repeat: u32,
+) -> anyhow::Result<(f64, pixytrack::run::RunReport)> {
+    let mut best: Option<(f64, pixytrack::run::RunReport)> = None;
+    for _ in 0..repeat.max(1) {
+        let t0 = Instant::now();
+        let r = run(sc, opts, |_| {})?;
+        let wall = t0.elapsed().as_secs_f64();
+        if best.as_ref().is_none_or(|(b, _)| wall < *b) {
+            best = Some((wall, r));
+        }
+    }
+    Ok(best.expect("at least one repetition"))
 }
 
 /// The process's peak resident set size (`VmHWM`), KiB, where the system reports it.

@@ -201,6 +201,7 @@ pub fn execute(a: &RunArgs) -> anyhow::Result<ExitCode> {
         stop: Some(signals.stop.clone()),
         adapter,
         keep_rows: false,
+        stage_times: false,
     };
     // The server starts before the run is set up, so a taken address fails at once and a
     // viewer can connect while the cameras are made.

@@ -25,6 +25,7 @@ fn load(name: &str, sets: &[&str]) -> Scenario {
 fn run_rows(sc: &Scenario) -> RunReport {
     let opts = RunOptions {
         keep_rows: true,
+        stage_times: false,
         ..RunOptions::in_memory()
     };
     run(sc, &opts, |_| {}).unwrap()

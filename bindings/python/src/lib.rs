@@ -959,6 +959,7 @@ fn _run<'py>(
         stop: None,
         adapter: AdapterPreference::Auto,
         keep_rows: true,
+        stage_times: false,
     };
     let report = py
         .detach(|| pixytrack::run::run(&sc, &opts, |_| {}))
