@@ -165,79 +165,79 @@ fn draw(
             (0.0, 1.0)
         }
     });
-    let root = BitMapBackend::new(path, (900, 700)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let (na, nb) = (la.len().max(1), lb.len().max(1));
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("{title} over {name_a} x {name_b}"),
-            ("sans-serif", 20),
-        )
-        .margin(15)
-        .x_label_area_size(50)
-        .y_label_area_size(80)
-        .build_cartesian_2d((0..na - 1).into_segmented(), (0..nb - 1).into_segmented())
-        .map_err(|e| err(&e))?;
-    let la2 = la.to_vec();
-    let lb2 = lb.to_vec();
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .x_desc(name_a)
-        .y_desc(name_b)
-        .x_labels(na)
-        .y_labels(nb)
-        .x_label_formatter(&move |x| match x {
-            SegmentValue::CenterOf(i) => la2.get(*i).cloned().unwrap_or_default(),
-            _ => String::new(),
-        })
-        .y_label_formatter(&move |y| match y {
-            SegmentValue::CenterOf(j) => lb2.get(*j).cloned().unwrap_or_default(),
-            _ => String::new(),
-        })
-        .draw()
-        .map_err(|e| err(&e))?;
-    for (i, col) in cells.iter().enumerate() {
-        for (j, c) in col.iter().enumerate() {
-            let Some(v) = c else { continue };
-            let fill = if v.is_finite() {
-                color((v - lo) / (hi - lo))
-            } else {
-                RGBColor(170, 170, 170)
-            };
-            chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [
-                        (SegmentValue::Exact(i), SegmentValue::Exact(j)),
-                        (SegmentValue::Exact(i + 1), SegmentValue::Exact(j + 1)),
-                    ],
-                    fill.filled(),
-                )))
-                .map_err(|e| err(&e))?;
-            let label = if v.is_finite() {
-                format!("{v:.2}")
-            } else {
-                "never".to_string()
-            };
-            let ink = if v.is_finite() && (v - lo) / (hi - lo) > 0.6 {
-                BLACK
-            } else {
-                WHITE
-            };
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    label,
-                    (SegmentValue::CenterOf(i), SegmentValue::CenterOf(j)),
-                    ("sans-serif", 14)
-                        .into_font()
-                        .color(&ink)
-                        .pos(Pos::new(HPos::Center, VPos::Center)),
-                )))
-                .map_err(|e| err(&e))?;
+    super::plots::draw_png(path, (900, 700), |root| {
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let (na, nb) = (la.len().max(1), lb.len().max(1));
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                format!("{title} over {name_a} x {name_b}"),
+                ("sans-serif", 20),
+            )
+            .margin(15)
+            .x_label_area_size(50)
+            .y_label_area_size(80)
+            .build_cartesian_2d((0..na - 1).into_segmented(), (0..nb - 1).into_segmented())
+            .map_err(|e| err(&e))?;
+        let la2 = la.to_vec();
+        let lb2 = lb.to_vec();
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(name_a)
+            .y_desc(name_b)
+            .x_labels(na)
+            .y_labels(nb)
+            .x_label_formatter(&move |x| match x {
+                SegmentValue::CenterOf(i) => la2.get(*i).cloned().unwrap_or_default(),
+                _ => String::new(),
+            })
+            .y_label_formatter(&move |y| match y {
+                SegmentValue::CenterOf(j) => lb2.get(*j).cloned().unwrap_or_default(),
+                _ => String::new(),
+            })
+            .draw()
+            .map_err(|e| err(&e))?;
+        for (i, col) in cells.iter().enumerate() {
+            for (j, c) in col.iter().enumerate() {
+                let Some(v) = c else { continue };
+                let fill = if v.is_finite() {
+                    color((v - lo) / (hi - lo))
+                } else {
+                    RGBColor(170, 170, 170)
+                };
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [
+                            (SegmentValue::Exact(i), SegmentValue::Exact(j)),
+                            (SegmentValue::Exact(i + 1), SegmentValue::Exact(j + 1)),
+                        ],
+                        fill.filled(),
+                    )))
+                    .map_err(|e| err(&e))?;
+                let label = if v.is_finite() {
+                    format!("{v:.2}")
+                } else {
+                    "never".to_string()
+                };
+                let ink = if v.is_finite() && (v - lo) / (hi - lo) > 0.6 {
+                    BLACK
+                } else {
+                    WHITE
+                };
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        label,
+                        (SegmentValue::CenterOf(i), SegmentValue::CenterOf(j)),
+                        ("sans-serif", 14)
+                            .into_font()
+                            .color(&ink)
+                            .pos(Pos::new(HPos::Center, VPos::Center)),
+                    )))
+                    .map_err(|e| err(&e))?;
+            }
         }
-    }
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
+        Ok(())
+    })
 }
 
 /// One line of a curve plot: a legend label and `(x label, y)` points in order.
@@ -289,51 +289,51 @@ pub fn write_curves(
     } else {
         (0.0, 1.0)
     };
-    let root = BitMapBackend::new(&path, (900, 600)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(format!("success rate against {x_name}"), ("sans-serif", 20))
-        .margin(15)
-        .x_label_area_size(50)
-        .y_label_area_size(60)
-        .build_cartesian_2d(lo..hi, -0.02f64..1.02f64)
-        .map_err(|e| err(&e))?;
-    chart
-        .configure_mesh()
-        .x_desc(x_name)
-        .y_desc("success rate")
-        .draw()
-        .map_err(|e| err(&e))?;
-    chart
-        .draw_series(DashedLineSeries::new(
-            [(lo, 0.5), (hi, 0.5)],
-            6,
-            4,
-            RGBColor(120, 120, 120).stroke_width(1),
-        ))
-        .map_err(|e| err(&e))?;
-    for (k, (l, x)) in lines.iter().zip(&xs).enumerate() {
-        let c = Palette99::pick(k).to_rgba();
-        let pts: Vec<(f64, f64)> = x
-            .iter()
-            .copied()
-            .zip(l.points.iter().map(|p| p.1))
-            .collect();
-        chart
-            .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
-            .map_err(|e| err(&e))?
-            .label(l.label.clone())
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(2)));
-        chart
-            .draw_series(pts.iter().map(|p| Circle::new(*p, 4, c.filled())))
+    super::plots::draw_png(&path, (900, 600), |root| {
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let mut chart = ChartBuilder::on(root)
+            .caption(format!("success rate against {x_name}"), ("sans-serif", 20))
+            .margin(15)
+            .x_label_area_size(50)
+            .y_label_area_size(60)
+            .build_cartesian_2d(lo..hi, -0.02f64..1.02f64)
             .map_err(|e| err(&e))?;
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
+        chart
+            .configure_mesh()
+            .x_desc(x_name)
+            .y_desc("success rate")
+            .draw()
+            .map_err(|e| err(&e))?;
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(lo, 0.5), (hi, 0.5)],
+                6,
+                4,
+                RGBColor(120, 120, 120).stroke_width(1),
+            ))
+            .map_err(|e| err(&e))?;
+        for (k, (l, x)) in lines.iter().zip(&xs).enumerate() {
+            let c = Palette99::pick(k).to_rgba();
+            let pts: Vec<(f64, f64)> = x
+                .iter()
+                .copied()
+                .zip(l.points.iter().map(|p| p.1))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+                .map_err(|e| err(&e))?
+                .label(l.label.clone())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(2)));
+            chart
+                .draw_series(pts.iter().map(|p| Circle::new(*p, 4, c.filled())))
+                .map_err(|e| err(&e))?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| err(&e))?;
+        Ok(())
+    })
 }

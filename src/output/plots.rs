@@ -9,6 +9,7 @@
 use std::path::Path;
 use std::sync::Once;
 
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::log::LogRow;
@@ -175,6 +176,27 @@ impl Trace {
     }
 }
 
+/// Draws a plot of `w` x `h` px with `draw` into memory and writes it to `path` as a PNG: the
+/// bitmap is plotters', the encoder `image`'s (plotters' own file output would build a
+/// second, older `image` and its PNG encoder).
+pub(crate) fn draw_png(
+    path: &Path,
+    (w, h): (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), OutputError>,
+) -> Result<(), OutputError> {
+    let mut rgb = vec![0u8; w as usize * h as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        draw(&root)?;
+        root.present().map_err(|e| plot_err(path, e))?;
+    }
+    let image = image::RgbImage::from_raw(w, h, rgb)
+        .ok_or_else(|| plot_err(path, "the plot's pixel buffer has the wrong size"))?;
+    image
+        .save_with_format(path, image::ImageFormat::Png)
+        .map_err(|e| plot_err(path, e))
+}
+
 fn plot_err(path: &Path, e: impl std::fmt::Display) -> OutputError {
     OutputError::Plot {
         path: path.display().to_string(),
@@ -277,55 +299,55 @@ fn trajectory_chart(
     track: impl FnOnce(&mut XyChart<'_, '_>) -> Result<(), OutputError>,
 ) -> Result<(), OutputError> {
     register_font();
-    let root = BitMapBackend::new(path, (800, 800)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(format!("{title}: trajectory"), ("sans-serif", 24))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(60)
-        .build_cartesian_2d(
-            cx - 0.5 * span..cx + 0.5 * span,
-            cy - 0.5 * span..cy + 0.5 * span,
-        )
-        .map_err(|e| plot_err(path, e))?;
-    chart
-        .configure_mesh()
-        .x_desc("x (m)")
-        .y_desc("y (m)")
-        .draw()
-        .map_err(|e| plot_err(path, e))?;
-    track(&mut chart)?;
-    chart
-        .draw_series(LineSeries::new(
-            rows.iter().map(|r| (r.x, r.y)),
-            BLUE.stroke_width(2),
-        ))
-        .map_err(|e| plot_err(path, e))?
-        .label("robot centre")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
-    chart
-        .draw_series(LineSeries::new(
-            rows.iter().map(|r| (r.x_cam, r.y_cam)),
-            RED.stroke_width(2),
-        ))
-        .map_err(|e| plot_err(path, e))?
-        .label("tracking point O_cam")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-    if let Some(r) = rows.iter().next() {
-        chart
-            .draw_series(std::iter::once(Circle::new((r.x, r.y), 5, BLUE.filled())))
+    draw_png(path, (800, 800), |root| {
+        root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+        let mut chart = ChartBuilder::on(root)
+            .caption(format!("{title}: trajectory"), ("sans-serif", 24))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(60)
+            .build_cartesian_2d(
+                cx - 0.5 * span..cx + 0.5 * span,
+                cy - 0.5 * span..cy + 0.5 * span,
+            )
             .map_err(|e| plot_err(path, e))?;
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(|e| plot_err(path, e))?;
-    root.present().map_err(|e| plot_err(path, e))?;
-    Ok(())
+        chart
+            .configure_mesh()
+            .x_desc("x (m)")
+            .y_desc("y (m)")
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+        track(&mut chart)?;
+        chart
+            .draw_series(LineSeries::new(
+                rows.iter().map(|r| (r.x, r.y)),
+                BLUE.stroke_width(2),
+            ))
+            .map_err(|e| plot_err(path, e))?
+            .label("robot centre")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+        chart
+            .draw_series(LineSeries::new(
+                rows.iter().map(|r| (r.x_cam, r.y_cam)),
+                RED.stroke_width(2),
+            ))
+            .map_err(|e| plot_err(path, e))?
+            .label("tracking point O_cam")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+        if let Some(r) = rows.iter().next() {
+            chart
+                .draw_series(std::iter::once(Circle::new((r.x, r.y), 5, BLUE.filled())))
+                .map_err(|e| plot_err(path, e))?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+        Ok(())
+    })
 }
 
 /// As [`write_all`] for a `path` track: the trajectory figure draws the painted path
@@ -385,40 +407,40 @@ fn time_chart(
     series: &[Series<'_>],
 ) -> Result<(), OutputError> {
     register_font();
-    let root = BitMapBackend::new(path, (1000, 500)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-    let (t0, t1) = range(series.iter().flat_map(|s| s.2.iter().map(|p| p.0)));
-    let (y0, y1) = range(series.iter().flat_map(|s| s.2.iter().map(|p| p.1)));
-    let mut chart = ChartBuilder::on(&root)
-        .caption(caption, ("sans-serif", 24))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(t0.max(0.0)..t1, y0..y1)
-        .map_err(|e| plot_err(path, e))?;
-    chart
-        .configure_mesh()
-        .x_desc("t (s)")
-        .y_desc(y_desc)
-        .draw()
-        .map_err(|e| plot_err(path, e))?;
-    for (name, color, pts) in series {
-        let c = *color;
+    draw_png(path, (1000, 500), |root| {
+        root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+        let (t0, t1) = range(series.iter().flat_map(|s| s.2.iter().map(|p| p.0)));
+        let (y0, y1) = range(series.iter().flat_map(|s| s.2.iter().map(|p| p.1)));
+        let mut chart = ChartBuilder::on(root)
+            .caption(caption, ("sans-serif", 24))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .build_cartesian_2d(t0.max(0.0)..t1, y0..y1)
+            .map_err(|e| plot_err(path, e))?;
         chart
-            .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))
-            .map_err(|e| plot_err(path, e))?
-            .label(*name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(|e| plot_err(path, e))?;
-    root.present().map_err(|e| plot_err(path, e))?;
-    Ok(())
+            .configure_mesh()
+            .x_desc("t (s)")
+            .y_desc(y_desc)
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+        for (name, color, pts) in series {
+            let c = *color;
+            chart
+                .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))
+                .map_err(|e| plot_err(path, e))?
+                .label(*name)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+        Ok(())
+    })
 }
 
 const DARK_GREEN: RGBColor = RGBColor(0, 140, 0);
@@ -502,57 +524,56 @@ pub fn compare(
     std::fs::create_dir_all(dir).map_err(|e| OutputError::io(dir, e))?;
     register_font();
     let path = dir.join("compare_trajectory.png");
-    let root = BitMapBackend::new(&path, (800, 800)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| plot_err(&path, e))?;
-    let pts = runs.iter().flat_map(|r| r.1.iter().map(|r| [r.x, r.y]));
-    let (cx, cy, span) = square_view(pts, center, radius);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("{title}: trajectories by fidelity"),
-            ("sans-serif", 22),
-        )
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(60)
-        .build_cartesian_2d(
-            cx - 0.5 * span..cx + 0.5 * span,
-            cy - 0.5 * span..cy + 0.5 * span,
-        )
-        .map_err(|e| plot_err(&path, e))?;
-    chart
-        .configure_mesh()
-        .x_desc("x (m)")
-        .y_desc("y (m)")
-        .draw()
-        .map_err(|e| plot_err(&path, e))?;
-    let circle = circle_points(center, radius);
-    chart
-        .draw_series(LineSeries::new(
-            circle,
-            RGBColor(200, 200, 200).stroke_width(4),
-        ))
-        .map_err(|e| plot_err(&path, e))?;
-    for (k, (name, rows)) in runs.iter().enumerate() {
-        let c = PALETTE[k % PALETTE.len()];
+    draw_png(&path, (800, 800), |root| {
+        root.fill(&WHITE).map_err(|e| plot_err(&path, e))?;
+        let pts = runs.iter().flat_map(|r| r.1.iter().map(|r| [r.x, r.y]));
+        let (cx, cy, span) = square_view(pts, center, radius);
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                format!("{title}: trajectories by fidelity"),
+                ("sans-serif", 22),
+            )
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(60)
+            .build_cartesian_2d(
+                cx - 0.5 * span..cx + 0.5 * span,
+                cy - 0.5 * span..cy + 0.5 * span,
+            )
+            .map_err(|e| plot_err(&path, e))?;
+        chart
+            .configure_mesh()
+            .x_desc("x (m)")
+            .y_desc("y (m)")
+            .draw()
+            .map_err(|e| plot_err(&path, e))?;
+        let circle = circle_points(center, radius);
         chart
             .draw_series(LineSeries::new(
-                rows.iter().map(|r| (r.x, r.y)),
-                c.stroke_width(2),
+                circle,
+                RGBColor(200, 200, 200).stroke_width(4),
             ))
-            .map_err(|e| plot_err(&path, e))?
-            .label(name.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(|e| plot_err(&path, e))?;
-    root.present().map_err(|e| plot_err(&path, e))?;
-    drop(chart);
-    drop(root);
+            .map_err(|e| plot_err(&path, e))?;
+        for (k, (name, rows)) in runs.iter().enumerate() {
+            let c = PALETTE[k % PALETTE.len()];
+            chart
+                .draw_series(LineSeries::new(
+                    rows.iter().map(|r| (r.x, r.y)),
+                    c.stroke_width(2),
+                ))
+                .map_err(|e| plot_err(&path, e))?
+                .label(name.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| plot_err(&path, e))?;
+        Ok(())
+    })?;
     let series: Vec<Series<'_>> = runs
         .iter()
         .enumerate()
