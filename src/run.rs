@@ -460,13 +460,17 @@ fn frame_parts(
     };
     let overview = scene.render_overview(&pose, row.t)?;
     drop(scene);
-    // The camera insets go in a strip under the overview, so they never hide the robot.
-    let mut canvas = image::RgbaImage::from_pixel(
-        overview.width(),
-        overview.height() + INSET_STRIP_PX,
-        image::Rgba([40, 40, 44, 255]),
-    );
-    image::imageops::replace(&mut canvas, &overview, 0, 0);
+    // The camera insets go in a strip under the overview, so they never hide the robot: the
+    // overview's rows, then the strip's (one buffer, no copy of the overview).
+    let (w, h) = overview.dimensions();
+    let mut raw = overview.into_raw();
+    let strip = [40u8, 40, 44, 255];
+    raw.reserve(w as usize * INSET_STRIP_PX as usize * 4);
+    for _ in 0..w as usize * INSET_STRIP_PX as usize {
+        raw.extend_from_slice(&strip);
+    }
+    let canvas = image::RgbaImage::from_raw(w, h + INSET_STRIP_PX, raw)
+        .expect("the overview and the strip are w x (h + strip) pixels");
     let caption = format!(
         "t {:.2} s  e1 {:+.3} m  e2 {:+.3} m  e3 {:+.3} rad  v {:.2} m/s  w {:.2} rad/s  [{}]",
         row.t, row.e[0], row.e[1], row.e[2], row.vw[0], row.vw[1], row.mode
