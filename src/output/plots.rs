@@ -282,6 +282,9 @@ pub fn trajectory(
     })
 }
 
+/// Where a trace point puts one of the paths of a trajectory plot (m).
+type PointOf = fn(&PlotPoint) -> (f64, f64);
+
 /// The x-y chart of a trajectory plot.
 type XyChart<'a, 'b> = ChartContext<
     'a,
@@ -318,22 +321,18 @@ fn trajectory_chart(
             .draw()
             .map_err(|e| plot_err(path, e))?;
         track(&mut chart)?;
-        chart
-            .draw_series(LineSeries::new(
-                rows.iter().map(|r| (r.x, r.y)),
-                BLUE.stroke_width(2),
-            ))
-            .map_err(|e| plot_err(path, e))?
-            .label("robot centre")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
-        chart
-            .draw_series(LineSeries::new(
-                rows.iter().map(|r| (r.x_cam, r.y_cam)),
-                RED.stroke_width(2),
-            ))
-            .map_err(|e| plot_err(path, e))?
-            .label("tracking point O_cam")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+        // The robot centre, then O_cam.
+        let paths: [(&str, RGBColor, PointOf); 2] = [
+            ("robot centre", BLUE, |r| (r.x, r.y)),
+            ("tracking point O_cam", RED, |r| (r.x_cam, r.y_cam)),
+        ];
+        for (label, colour, at) in paths {
+            chart
+                .draw_series(LineSeries::new(rows.iter().map(at), colour.stroke_width(2)))
+                .map_err(|e| plot_err(path, e))?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
+        }
         if let Some(r) = rows.iter().next() {
             chart
                 .draw_series(std::iter::once(Circle::new((r.x, r.y), 5, BLUE.filled())))

@@ -346,11 +346,11 @@ fn user_png_floor_is_north_up() {
     assert_eq!(views[0].get_pixel(158, 200).0, [bg[0], bg[1], bg[2], 255]);
 }
 
-#[test]
-fn painted_floor_region_update_matches_a_full_upload() {
-    // 4 m at 4 mm per texel: 1000 x 1000 texels, a mip chain with odd sizes.
+/// The scenario's circle on its floor at 4 mm per texel (4 m: 1000 x 1000 texels, a mip
+/// chain with odd sizes).
+fn circle_floor_at_4_mm() -> FloorSpec {
     let (sc, track) = (scenario(), circle());
-    let spec = FloorSpec::circle(
+    FloorSpec::circle(
         sc.floor.size,
         track.center,
         track.radius,
@@ -359,7 +359,13 @@ fn painted_floor_region_update_matches_a_full_upload() {
         sc.floor.line_color,
         0.004,
     )
-    .unwrap();
+    .unwrap()
+}
+
+#[test]
+fn painted_floor_region_update_matches_a_full_upload() {
+    let (sc, track) = (scenario(), circle());
+    let spec = circle_floor_at_4_mm();
     assert_eq!(spec.image.dimensions(), [1000, 1000]);
     let pref = test_preference();
     let mut r = Renderer::new(pref, &spec).unwrap();
@@ -405,16 +411,7 @@ fn painted_floor_region_update_matches_a_full_upload() {
 #[test]
 fn the_overview_from_its_floor_cache_is_the_overview_drawn_whole() {
     let (sc, track) = (scenario(), circle());
-    let spec = FloorSpec::circle(
-        sc.floor.size,
-        track.center,
-        track.radius,
-        track.line_width,
-        sc.floor.color,
-        sc.floor.line_color,
-        0.004,
-    )
-    .unwrap();
+    let spec = circle_floor_at_4_mm();
     let pref = test_preference();
     let mut cached = Renderer::new(pref, &spec).unwrap();
     let mut whole = Renderer::new(pref, &spec).unwrap();
@@ -544,17 +541,7 @@ fn no_adapter_is_one_clear_line() {
 
 #[test]
 fn floor_larger_than_the_texture_limit_uses_a_coarser_level() {
-    let (sc, track) = (scenario(), circle());
-    let spec = FloorSpec::circle(
-        sc.floor.size,
-        track.center,
-        track.radius,
-        track.line_width,
-        sc.floor.color,
-        sc.floor.line_color,
-        0.004,
-    )
-    .unwrap();
+    let spec = circle_floor_at_4_mm();
     let mut r = Renderer::new(test_preference(), &spec).unwrap();
     assert!((r.floor_texel_size() - 0.004).abs() < 1e-12);
     // 1000 texels do not fit in 512: level 1 (500 x 500, 8 mm texels) is used.
