@@ -197,6 +197,20 @@ pub(crate) fn draw_png(
         .map_err(|e| plot_err(path, e))
 }
 
+/// The legend of the series labelled in `chart`, at its upper right (for the plot at `path`).
+fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    path: &Path,
+) -> Result<(), OutputError> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(|e| plot_err(path, e))
+}
+
 fn plot_err(path: &Path, e: impl std::fmt::Display) -> OutputError {
     OutputError::Plot {
         path: path.display().to_string(),
@@ -338,14 +352,7 @@ fn trajectory_chart(
                 .draw_series(std::iter::once(Circle::new((r.x, r.y), 5, BLUE.filled())))
                 .map_err(|e| plot_err(path, e))?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(|e| plot_err(path, e))?;
-        Ok(())
+        legend(&mut chart, path)
     })
 }
 
@@ -431,14 +438,7 @@ fn time_chart(
                 .label(*name)
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(|e| plot_err(path, e))?;
-        Ok(())
+        legend(&mut chart, path)
     })
 }
 
@@ -564,14 +564,7 @@ pub fn compare(
                 .label(name.as_str())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(|e| plot_err(&path, e))?;
-        Ok(())
+        legend(&mut chart, &path)
     })?;
     let series: Vec<Series<'_>> = runs
         .iter()
