@@ -306,6 +306,34 @@ type XyChart<'a, 'b> = ChartContext<
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
 >;
 
+/// A white plot of `root` with `caption` (text, px) and x and y axes in m over the square view
+/// `(cx, cy, span)` (m), its mesh drawn (for the plot at `path`).
+fn xy_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    (caption, caption_px): (String, u32),
+    (cx, cy, span): (f64, f64, f64),
+    path: &Path,
+) -> Result<XyChart<'a, 'b>, OutputError> {
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", caption_px))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(
+            cx - 0.5 * span..cx + 0.5 * span,
+            cy - 0.5 * span..cy + 0.5 * span,
+        )
+        .map_err(|e| plot_err(path, e))?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    Ok(chart)
+}
+
 /// A trajectory plot: the track drawn by `track`, then the robot centre and O_cam over it,
 /// in the square view `(cx, cy, span)` (m).
 fn trajectory_chart(
@@ -317,23 +345,8 @@ fn trajectory_chart(
 ) -> Result<(), OutputError> {
     register_font();
     draw_png(path, (800, 800), |root| {
-        root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-        let mut chart = ChartBuilder::on(root)
-            .caption(format!("{title}: trajectory"), ("sans-serif", 24))
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(60)
-            .build_cartesian_2d(
-                cx - 0.5 * span..cx + 0.5 * span,
-                cy - 0.5 * span..cy + 0.5 * span,
-            )
-            .map_err(|e| plot_err(path, e))?;
-        chart
-            .configure_mesh()
-            .x_desc("x (m)")
-            .y_desc("y (m)")
-            .draw()
-            .map_err(|e| plot_err(path, e))?;
+        let caption = (format!("{title}: trajectory"), 24);
+        let mut chart = xy_chart(root, caption, (cx, cy, span), path)?;
         track(&mut chart)?;
         // The robot centre, then O_cam.
         let paths: [(&str, RGBColor, PointOf); 2] = [
@@ -524,28 +537,9 @@ pub fn compare(
     register_font();
     let path = dir.join("compare_trajectory.png");
     draw_png(&path, (800, 800), |root| {
-        root.fill(&WHITE).map_err(|e| plot_err(&path, e))?;
         let pts = runs.iter().flat_map(|r| r.1.iter().map(|r| [r.x, r.y]));
-        let (cx, cy, span) = square_view(pts, center, radius);
-        let mut chart = ChartBuilder::on(root)
-            .caption(
-                format!("{title}: trajectories by fidelity"),
-                ("sans-serif", 22),
-            )
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(60)
-            .build_cartesian_2d(
-                cx - 0.5 * span..cx + 0.5 * span,
-                cy - 0.5 * span..cy + 0.5 * span,
-            )
-            .map_err(|e| plot_err(&path, e))?;
-        chart
-            .configure_mesh()
-            .x_desc("x (m)")
-            .y_desc("y (m)")
-            .draw()
-            .map_err(|e| plot_err(&path, e))?;
+        let caption = (format!("{title}: trajectories by fidelity"), 22);
+        let mut chart = xy_chart(root, caption, square_view(pts, center, radius), &path)?;
         let circle = circle_points(center, radius);
         chart
             .draw_series(LineSeries::new(
