@@ -216,14 +216,45 @@ struct Pipelines {
 
 /// A depth attachment cleared to the far plane and not kept after the pass.
 fn cleared_depth(view: &wgpu::TextureView) -> wgpu::RenderPassDepthStencilAttachment<'_> {
+    depth_attachment(view, wgpu::LoadOp::Clear(1.0), wgpu::StoreOp::Discard)
+}
+
+/// A depth attachment (no stencil) with its load and store operations.
+fn depth_attachment(
+    view: &wgpu::TextureView,
+    load: wgpu::LoadOp<f32>,
+    store: wgpu::StoreOp,
+) -> wgpu::RenderPassDepthStencilAttachment<'_> {
     wgpu::RenderPassDepthStencilAttachment {
         view,
-        depth_ops: Some(wgpu::Operations {
-            load: wgpu::LoadOp::Clear(1.0),
-            store: wgpu::StoreOp::Discard,
-        }),
+        depth_ops: Some(wgpu::Operations { load, store }),
         stencil_ops: None,
     }
+}
+
+/// A single-level 2D texture of `resolution` px with `samples` samples per pixel.
+fn target_texture(
+    device: &wgpu::Device,
+    label: &str,
+    resolution: [u32; 2],
+    format: wgpu::TextureFormat,
+    samples: u32,
+    usage: wgpu::TextureUsages,
+) -> wgpu::Texture {
+    device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d {
+            width: resolution[0],
+            height: resolution[1],
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: samples,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage,
+        view_formats: &[],
+    })
 }
 
 /// A growable vertex buffer.
@@ -1161,36 +1192,25 @@ impl Renderer {
             ],
             None => [width, height],
         };
-        let extent = wgpu::Extent3d {
-            width: capacity[0],
-            height: capacity[1],
-            depth_or_array_layers: 1,
-        };
-        let texture = self.ctx.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("pixy views"),
-            size: extent,
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: COLOR_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-            view_formats: &[],
-        });
+        let device = &self.ctx.device;
+        let texture = target_texture(
+            device,
+            "pixy views",
+            capacity,
+            COLOR_FORMAT,
+            1,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        );
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-        let depth_view = self
-            .ctx
-            .device
-            .create_texture(&wgpu::TextureDescriptor {
-                label: Some("pixy depth"),
-                size: extent,
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: DEPTH_FORMAT,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-                view_formats: &[],
-            })
-            .create_view(&wgpu::TextureViewDescriptor::default());
+        let depth_view = target_texture(
+            device,
+            "pixy depth",
+            capacity,
+            DEPTH_FORMAT,
+            1,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        )
+        .create_view(&wgpu::TextureViewDescriptor::default());
         let full = ReadbackLayout::new(capacity[0], capacity[1], 4)?;
         let buffer = readback_buffer(&self.ctx, "pixy readback", &full);
         self.pixy = Some(PixyTarget {
@@ -1419,22 +1439,8 @@ impl Renderer {
                 "overview of {w} x {h} px exceeds this adapter's limit of {max}"
             )));
         }
-        let size = wgpu::Extent3d {
-            width: w,
-            height: h,
-            depth_or_array_layers: 1,
-        };
         let tex = |label: &str, format, samples, usage| {
-            self.ctx.device.create_texture(&wgpu::TextureDescriptor {
-                label: Some(label),
-                size,
-                mip_level_count: 1,
-                sample_count: samples,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage,
-                view_formats: &[],
-            })
+            target_texture(&self.ctx.device, label, resolution, format, samples, usage)
         };
         let samples = self.overview_samples;
         // COPY_DST: a frame may start from a copy of the floor cache.
@@ -1576,14 +1582,11 @@ impl Renderer {
                             store: wgpu::StoreOp::Store,
                         },
                     })],
-                    depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                        view: &c.depth_view,
-                        depth_ops: Some(wgpu::Operations {
-                            load: wgpu::LoadOp::Clear(1.0),
-                            store: wgpu::StoreOp::Store,
-                        }),
-                        stencil_ops: None,
-                    }),
+                    depth_stencil_attachment: Some(depth_attachment(
+                        &c.depth_view,
+                        wgpu::LoadOp::Clear(1.0),
+                        wgpu::StoreOp::Store,
+                    )),
                     timestamp_writes: None,
                     occlusion_query_set: None,
                     multiview_mask: None,
@@ -1619,14 +1622,11 @@ impl Renderer {
                         store: wgpu::StoreOp::Store,
                     },
                 })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &target.depth_view,
-                    depth_ops: Some(wgpu::Operations {
-                        load: depth_load,
-                        store: wgpu::StoreOp::Discard,
-                    }),
-                    stencil_ops: None,
-                }),
+                depth_stencil_attachment: Some(depth_attachment(
+                    &target.depth_view,
+                    depth_load,
+                    wgpu::StoreOp::Discard,
+                )),
                 timestamp_writes: None,
                 occlusion_query_set: None,
                 multiview_mask: None,
@@ -1666,22 +1666,9 @@ impl Renderer {
 impl FloorCache {
     /// Textures for the floor of a `resolution` overview with `samples` samples per pixel.
     fn new(device: &wgpu::Device, resolution: [u32; 2], samples: u32) -> Self {
-        let tex = |label: &str, format| {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some(label),
-                size: wgpu::Extent3d {
-                    width: resolution[0],
-                    height: resolution[1],
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: samples,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-                view_formats: &[],
-            })
-        };
+        let usage = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC;
+        let tex =
+            |label: &str, format| target_texture(device, label, resolution, format, samples, usage);
         let color = tex("overview floor cache", COLOR_FORMAT);
         let depth = tex("overview floor cache depth", DEPTH_FORMAT);
         Self {
