@@ -20,15 +20,22 @@ fn pose(c: &Circle, phi: f64) -> Pose {
     )
 }
 
+/// The scene of `sc` on the adapter the environment names, or `None` (with the reason
+/// printed) where there is none: the `what` benches are then skipped.
+fn open_scene(sc: &Scenario, what: &str) -> Option<Scene> {
+    match AdapterPreference::from_env().and_then(|pref| Scene::new(sc, pref)) {
+        Ok(s) => Some(s),
+        Err(e) => {
+            eprintln!("{what} bench skipped: {e}");
+            None
+        }
+    }
+}
+
 fn bench(c: &mut Criterion) {
     let sc = Scenario::builtin("paper-fig5", &[]).expect("built-in scenario");
-    let made = AdapterPreference::from_env().and_then(|pref| Scene::new(&sc, pref));
-    let mut scene = match made {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("render bench skipped: {e}");
-            return;
-        }
+    let Some(mut scene) = open_scene(&sc, "render") else {
+        return;
     };
     let adapter = scene.adapter().to_string();
     eprintln!("render bench adapter: {adapter}");
@@ -75,13 +82,8 @@ fn ideal(c: &mut Criterion) {
             format!("render.camera_sampling={sampling}"),
         ];
         let sc = Scenario::builtin("paper-fig5", &sets).expect("built-in scenario");
-        let made = AdapterPreference::from_env().and_then(|pref| Scene::new(&sc, pref));
-        let mut scene = match made {
-            Ok(s) => s,
-            Err(e) => {
-                eprintln!("ideal render bench skipped: {e}");
-                return;
-            }
+        let Some(mut scene) = open_scene(&sc, "ideal render") else {
+            return;
         };
         let circle = Circle::from_track(&sc.track);
         let mut k = 0u64;
@@ -110,13 +112,8 @@ fn ideal(c: &mut Criterion) {
 fn pixy2(c: &mut Criterion) {
     let sc = Scenario::builtin("paper-fig5", &["sensors.camera.model=pixy2".into()])
         .expect("built-in scenario");
-    let made = AdapterPreference::from_env().and_then(|pref| Scene::new(&sc, pref));
-    let mut scene = match made {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("pixy2 render bench skipped: {e}");
-            return;
-        }
+    let Some(mut scene) = open_scene(&sc, "pixy2 render") else {
+        return;
     };
     let circle = Circle::from_track(&sc.track);
     let omega = 0.5 / circle.radius;
