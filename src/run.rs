@@ -262,7 +262,11 @@ pub const INSET_STRIP_PX: u32 = 170;
 struct Video {
     /// Frames (with the number of video ticks each covers) to the encoder thread.
     frames: Option<std::sync::mpsc::SyncSender<Frame>>,
-    encoder: Option<std::thread::JoinHandle<Result<u64, VideoError>>>,
+    encoder: Option<std::thread::JoinHandle<Result<u64, EncodeFailure>>>,
+    /// The pool that makes the camera views of frames whose full frame is not made yet
+    /// ([`crate::sensing::PendingFrame`]), beside the simulation (`None`: they are made on
+    /// the simulation's thread).
+    views: Option<rayon::ThreadPool>,
     scene: SharedScene,
     fps: f64,
     next: u64,
@@ -283,19 +287,31 @@ impl Video {
         let mut writer = VideoWriter::create(path, fmt, w, h + INSET_STRIP_PX, fps as u32)?;
         // Composing and encoding run on their own thread, in order, while the simulation
         // goes on; a short queue bounds the memory held.
-        let (tx, rx) = std::sync::mpsc::sync_channel::<Frame>(4);
-        let encoder = std::thread::spawn(move || -> Result<u64, VideoError> {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Frame>(2);
+        let encoder = std::thread::spawn(move || -> Result<u64, EncodeFailure> {
             for f in rx {
-                let frame = compose_frame(&f.canvas, &f.insets, &f.overlays, &f.caption);
+                let insets = f.insets.wait().map_err(|_| EncodeFailure::ViewsLost)?;
+                let frame = compose_frame(&f.canvas, &insets, &f.overlays, &f.caption);
                 for _ in 0..f.repeat {
                     writer.push(&frame)?;
                 }
             }
             Ok(writer.finish()?.frames)
         });
+        // Half the cores (one on two): the views take the time the simulation leaves (its
+        // serial stages, the overview's raster) instead of making it wait for them. On two
+        // cores a second thread measured slower: idle pool threads spin a while before they
+        // sleep, and two pools of two took that time from the simulation's work.
+        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+        let views = rayon::ThreadPoolBuilder::new()
+            .num_threads((cores / 2).max(1))
+            .thread_name(|i| format!("pixytrack-views-{i}"))
+            .build()
+            .ok();
         Ok(Self {
             frames: Some(tx),
             encoder: Some(encoder),
+            views,
             scene,
             fps,
             next: 0,
@@ -314,8 +330,29 @@ impl Video {
             return Ok(());
         }
         let t0 = Instant::now();
-        let (canvas, insets, overlays, caption) =
-            frame_parts(sim, &self.scene, &FrameTick::of(row), footprint, self.next)?;
+        // A frame whose views are not made yet has them made on the views pool, while the
+        // simulation goes on; the encoder waits for them in order.
+        let pending = self.views.as_ref().and_then(|p| {
+            let job = sim.sensing().pending_frame()?;
+            let (tx, rx) = std::sync::mpsc::sync_channel(1);
+            let features = job.features().clone();
+            p.spawn(move || {
+                // A panic drops the sender: the encoder reports the lost views.
+                let made = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| job.make()));
+                if let Ok(f) = made {
+                    let _ = tx.send(f.images);
+                }
+            });
+            Some((rx, features))
+        });
+        let (canvas, insets, overlays, caption) = frame_parts(
+            sim,
+            &self.scene,
+            &FrameTick::of(row),
+            footprint,
+            self.next,
+            pending,
+        )?;
         // One frame per video tick that this control tick reaches (control rate >= fps).
         let mut repeat = 0;
         while row.t + 1e-9 >= self.next as f64 / self.fps {
@@ -343,7 +380,9 @@ impl Video {
     fn finish(mut self) -> Result<u64, RunError> {
         drop(self.frames.take());
         match self.encoder.take().map(|h| h.join()) {
-            Some(Ok(r)) => Ok(r?),
+            Some(Ok(Ok(frames))) => Ok(frames),
+            Some(Ok(Err(EncodeFailure::Video(e)))) => Err(e.into()),
+            Some(Ok(Err(EncodeFailure::ViewsLost))) => Err(views_lost()),
             Some(Err(_)) => Err(RunError::Output(OutputError::Plot {
                 path: "video".into(),
                 msg: "the video encoder thread panicked".into(),
@@ -389,7 +428,9 @@ pub fn video_frame(
             }
         }
     };
-    let (canvas, insets, overlays, caption) = frame_parts(sim, scene, &tick, footprint, index)?;
+    let (canvas, insets, overlays, caption) =
+        frame_parts(sim, scene, &tick, footprint, index, None)?;
+    let insets = insets.wait()?;
     Ok(compose_frame(&canvas, &insets, &overlays, &caption))
 }
 
@@ -425,38 +466,78 @@ impl FrameTick {
 /// The parts of a video frame before composing (the run's video composes on its encoder
 /// thread): the canvas (overview over an empty strip), the camera views, their overlays and
 /// the caption.
-type FrameParts = (
-    image::RgbaImage,
-    [image::RgbaImage; 3],
-    [InsetOverlay; 3],
-    String,
-);
+type FrameParts = (image::RgbaImage, Insets, [InsetOverlay; 3], String);
 
-/// [`video_frame`]'s parts.
+/// The camera views of a video frame: made, or being made on the video's views pool.
+enum Insets {
+    Made([image::RgbaImage; 3]),
+    Pending(std::sync::mpsc::Receiver<[image::RgbaImage; 3]>),
+}
+
+impl Insets {
+    /// The views, once made (an error when their job panicked).
+    fn wait(self) -> Result<[image::RgbaImage; 3], RunError> {
+        match self {
+            Self::Made(i) => Ok(i),
+            Self::Pending(r) => r.recv().map_err(|_| views_lost()),
+        }
+    }
+}
+
+/// The error of a frame whose camera views never came.
+fn views_lost() -> RunError {
+    RunError::Output(OutputError::Plot {
+        path: "video".into(),
+        msg: "the camera views of a video frame were not made (their worker panicked)".into(),
+    })
+}
+
+/// Why the encoder thread stopped.
+enum EncodeFailure {
+    /// The writer failed.
+    Video(VideoError),
+    /// A frame's camera views never came (their job panicked).
+    ViewsLost,
+}
+
+impl From<VideoError> for EncodeFailure {
+    fn from(e: VideoError) -> Self {
+        Self::Video(e)
+    }
+}
+
+/// [`video_frame`]'s parts; `pending`, the camera views being made elsewhere (with the
+/// features of their frame), goes in as [`Insets::Pending`].
 fn frame_parts(
     sim: &Simulation,
     scene: &SharedScene,
     row: &FrameTick,
     footprint: [f64; 2],
     index: u64,
+    pending: Option<(
+        std::sync::mpsc::Receiver<[image::RgbaImage; 3]>,
+        [Features; 3],
+    )>,
 ) -> Result<FrameParts, RunError> {
     let pose = sim.plant_state().pose;
     let mut scene = scene.lock().map_err(|_| OutputError::Plot {
         path: "video".into(),
         msg: "renderer poisoned".into(),
     })?;
-    let (insets, overlays) = match sim.sensing().camera_frame() {
-        Some(f) => (
-            f.images.clone(),
-            std::array::from_fn(|i| {
-                inset_of_features(&f.features[i], row.sensors_valid & (1 << i) != 0)
-            }),
-        ),
-        None => {
-            let imgs = scene.render_views(&pose, row.t, index)?;
-            let ov = std::array::from_fn(|i| inset_of_segment(row.segments[i].as_ref(), footprint));
-            (imgs, ov)
-        }
+    let of_features = |f: &[Features; 3]| -> [InsetOverlay; 3] {
+        std::array::from_fn(|i| inset_of_features(&f[i], row.sensors_valid & (1 << i) != 0))
+    };
+    let (insets, overlays) = match pending {
+        Some((rx, features)) => (Insets::Pending(rx), of_features(&features)),
+        None => match sim.sensing().camera_frame() {
+            Some(f) => (Insets::Made(f.images.clone()), of_features(&f.features)),
+            None => {
+                let imgs = scene.render_views(&pose, row.t, index)?;
+                let ov =
+                    std::array::from_fn(|i| inset_of_segment(row.segments[i].as_ref(), footprint));
+                (Insets::Made(imgs), ov)
+            }
+        },
     };
     let overview = scene.render_overview(&pose, row.t)?;
     drop(scene);
@@ -481,7 +562,7 @@ fn frame_parts(
 /// One video frame on its way to the encoder thread.
 struct Frame {
     canvas: image::RgbaImage,
-    insets: [image::RgbaImage; 3],
+    insets: Insets,
     overlays: [InsetOverlay; 3],
     caption: String,
     repeat: u32,

@@ -11,6 +11,7 @@
 //! model; `linear`: the pinhole footprint). The estimator assumes the nominal mount (level, at
 //! `sensors.height`), as the paper does. A dead camera reports nothing.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use image::RgbaImage;
@@ -69,9 +70,50 @@ enum LastFrame {
     Deferred {
         t: f64,
         features: [Features; 3],
-        frame: Box<DeferredFrame>,
+        /// Shared with the [`PendingFrame`]s handed out for it (a video making its views on
+        /// another thread).
+        frame: Arc<DeferredFrame>,
         made: std::cell::OnceCell<CameraFrame>,
     },
+}
+
+/// A camera frame whose raw frames and video views are not made yet, as work that another
+/// thread can do ([`Sensing::pending_frame`]): the exposure's plan, the working images the
+/// line programs read (the quarter of the raw samples they hold is copied, not computed
+/// again) and the features. [`Self::make`] gives the bytes [`Sensing::camera_frame`] would.
+pub struct PendingFrame {
+    t: f64,
+    features: [Features; 3],
+    frame: Arc<DeferredFrame>,
+    known: [Option<Vec<u8>>; 3],
+}
+
+impl std::fmt::Debug for PendingFrame {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PendingFrame")
+            .field("t", &self.t)
+            .field("frame", &self.frame)
+            .finish_non_exhaustive()
+    }
+}
+
+impl PendingFrame {
+    /// Simulated time of the exposure, s.
+    pub fn t(&self) -> f64 {
+        self.t
+    }
+
+    /// What each extractor reported of this frame.
+    pub fn features(&self) -> &[Features; 3] {
+        &self.features
+    }
+
+    /// The frame: raw Bayer frames, video views and features (the sensor pass of the whole
+    /// frame runs now, on the calling thread's rayon pool).
+    pub fn make(self) -> CameraFrame {
+        let known = std::array::from_fn(|i| self.known[i].as_deref());
+        camera_frame_of(self.t, self.frame.frame_with(known), self.features)
+    }
 }
 
 impl LastFrame {
@@ -196,7 +238,10 @@ impl Sensing for CameraSensing {
         let (frame, sensor_s) = {
             let mut scene = self.scene.lock().map_err(|_| SensingError::Poisoned)?;
             if let Some(LastFrame::Deferred { frame, .. }) = self.last.take() {
-                scene.recycle(*frame);
+                // Its pictures are reused unless a pending frame still holds them.
+                if let Ok(frame) = Arc::try_unwrap(frame) {
+                    scene.recycle(frame);
+                }
             }
             let frame = match self.camera.mount {
                 Mount::Chassis => scene.render_working(chassis_at, t, self.frame)?,
@@ -276,7 +321,7 @@ impl Sensing for CameraSensing {
             FullFrame::Deferred(frame) => Some(LastFrame::Deferred {
                 t,
                 features,
-                frame,
+                frame: Arc::from(frame),
                 made: std::cell::OnceCell::new(),
             }),
             FullFrame::Dropped => None,
@@ -328,6 +373,25 @@ impl Sensing for CameraSensing {
 
     fn camera_frame(&self) -> Option<&CameraFrame> {
         self.last.as_ref().map(|l| l.get(&self.working))
+    }
+
+    fn pending_frame(&self) -> Option<PendingFrame> {
+        match self.last.as_ref()? {
+            LastFrame::Deferred {
+                t,
+                features,
+                frame,
+                made,
+            } if made.get().is_none() => Some(PendingFrame {
+                t: *t,
+                features: features.clone(),
+                frame: frame.clone(),
+                known: std::array::from_fn(|i| {
+                    self.working[i].as_ref().map(|w| w.pixels().to_vec())
+                }),
+            }),
+            _ => None,
+        }
     }
 
     fn scene(&self) -> Option<SharedScene> {

@@ -18,7 +18,7 @@ pub mod camera;
 pub mod geometric;
 pub mod truth;
 
-pub use camera::{CameraFrame, CameraSensing};
+pub use camera::{CameraFrame, CameraSensing, PendingFrame};
 pub use geometric::GeometricSensing;
 pub use truth::TruthSensing;
 
@@ -91,6 +91,12 @@ pub trait Sensing: Send {
     /// The last rendered frame, for models that render (none from a scene told that no
     /// full frame would be asked for: [`crate::scene::Scene::set_full_frames`]).
     fn camera_frame(&self) -> Option<&CameraFrame> {
+        None
+    }
+    /// The last rendered frame as work for another thread, when its full frame is not made
+    /// yet and can be made later ([`PendingFrame::make`] gives the bytes [`Self::camera_frame`]
+    /// would); `None` when it is made already (take [`Self::camera_frame`]) or there is none.
+    fn pending_frame(&self) -> Option<PendingFrame> {
         None
     }
     /// The 636 x 104 working image camera `i` (0..3) read at the last frame, for models that

@@ -392,3 +392,83 @@ fn a_run_that_keeps_no_frames_logs_as_one_that_does() {
         assert_eq!(format!("{a:?}"), format!("{b:?}"), "t = {}", a.t);
     }
 }
+
+/// A frame whose full frame is not made yet is handed out as a pending frame that another
+/// thread makes (a run's video makes its camera views beside the simulation): it gives the
+/// bytes the frame made on demand has (raw frames, views, features), with motion blur, the
+/// rolling shutter, noise and a camera-noise fault in play; once the frame is made, none is
+/// pending.
+#[test]
+fn a_pending_frame_made_on_another_thread_is_the_frame_made_on_demand() {
+    use pixytrack::sim::Simulation;
+    let text = format!(
+        "{}\n[[faults]]\nkind = \"camera_noise\"\nsigma = 6.0\nsensor = 2\n",
+        include_str!("../../assets/scenarios/paper-fig5.toml")
+    );
+    let sets = ["sensors.camera.model=pixy2".into(), "duration=0.5".into()];
+    let sc = Scenario::parse(&text, "noise.toml", &sets).unwrap_or_else(|e| panic!("{e}"));
+    let mut sim = Simulation::new(&sc, test_preference()).unwrap_or_else(|e| panic!("{e}"));
+    let mut frames = 0;
+    while sim.next_row().unwrap().is_some() {
+        let Some(job) = sim.sensing().pending_frame() else {
+            panic!("a frame at t = {} is pending", sim.time());
+        };
+        let t = job.t();
+        let made = std::thread::spawn(move || job.make()).join().unwrap();
+        let here = sim.sensing().camera_frame().expect("a camera frame");
+        assert_eq!(made.t, t);
+        assert!(made == *here, "frame at t = {t}");
+        assert!(made.raw.is_some(), "the sensor model's raw frames");
+        assert!(
+            made.images[1]
+                .pixels()
+                .any(|p| p != made.images[1].get_pixel(0, 0)),
+            "a real picture at t = {t}"
+        );
+        assert!(
+            sim.sensing().pending_frame().is_none(),
+            "made, so not pending (t = {t})"
+        );
+        frames += 1;
+    }
+    assert!(frames >= 25, "{frames} frames");
+}
+
+/// A run's video is the same bytes whether its camera views are made beside the simulation
+/// (no `run.mcap`: every frame is pending when the video takes it) or on the simulation's
+/// thread (with `run.mcap`, whose tap makes every frame first): the views come to the
+/// encoder in order and as the frame made on demand has them.
+#[test]
+fn a_video_with_views_made_beside_the_simulation_is_the_same_bytes() {
+    use pixytrack::output::video::VideoFormat;
+    use pixytrack::run::{run, RunOptions};
+    let sc = scenario(&["duration=1.0", "plant.model=rapier"]);
+    let dir = tempfile::tempdir().unwrap();
+    let video_of = |sc: &Scenario, name: &str| {
+        let opts = RunOptions {
+            out_dir: Some(dir.path().join(name)),
+            plots: false,
+            video: Some(VideoFormat::Mp4),
+            adapter: test_preference(),
+            ..RunOptions::in_memory()
+        };
+        let report = run(sc, &opts, |_| {}).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(report.summary.outcome, "ok", "{name}");
+        std::fs::read(dir.path().join(name).join("video.mp4")).unwrap()
+    };
+    let beside = video_of(&sc, "beside");
+    let mut with_mcap = sc.clone();
+    with_mcap.output.mcap = true;
+    let on_thread = video_of(&with_mcap, "on-thread");
+    assert!(
+        beside.len() > 10_000,
+        "a real video: {} bytes",
+        beside.len()
+    );
+    assert!(
+        beside == on_thread,
+        "{} against {} bytes",
+        beside.len(),
+        on_thread.len()
+    );
+}

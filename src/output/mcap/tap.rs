@@ -113,6 +113,10 @@ impl Sensing for FrameTap {
         self.inner.camera_frame()
     }
 
+    fn pending_frame(&self) -> Option<crate::sensing::PendingFrame> {
+        self.inner.pending_frame()
+    }
+
     fn working_image(&self, i: usize) -> Option<&crate::vision::WorkingImage> {
         self.inner.working_image(i)
     }
