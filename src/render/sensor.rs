@@ -566,7 +566,9 @@ impl<'a> FloorTaps<'a> {
     /// by how far the block's rays stray from that chord (lens distortion bends a row of
     /// rays) times the homography's largest stretch there, with a margin. A block that is not
     /// uniform goes in batches of [`BATCH`], whose box is taken from every sample position;
-    /// a batch that is not uniform either takes every sample.
+    /// a batch that is not uniform either takes every sample. Where the pyramid cannot tell (a
+    /// box that touches a tile the line or its edge crosses), a block or batch whose box is
+    /// small enough ([`uniform_texels_cheap`]) is told from its texels instead, the same sums.
     #[inline(always)]
     fn accumulate(
         &self,
@@ -627,7 +629,11 @@ impl<'a> FloorTaps<'a> {
         if !inside {
             return None;
         }
-        self.uniform_box(ch, bx, by)
+        self.uniform_box(ch, bx, by).or_else(|| {
+            uniform_texels_cheap(bx, by, rs.len() * hs.len())
+                .then(|| self.uniform_box_texels(ch, bx, by))
+                .flatten()
+        })
     }
 
     /// The one value of every texel the bilinear samples with positions in the box `bx` x
@@ -781,7 +787,12 @@ impl<'a> FloorTaps<'a> {
                 };
                 let bx = [fold(&lo[0], true), fold(&hi[0], false)];
                 let by = [fold(&lo[1], true), fold(&hi[1], false)];
-                if let Some(v) = f.uniform_box(ch, bx, by) {
+                let uniform = f.uniform_box(ch, bx, by).or_else(|| {
+                    uniform_texels_cheap(bx, by, k * hs.len())
+                        .then(|| f.uniform_box_texels(ch, bx, by))
+                        .flatten()
+                });
+                if let Some(v) = uniform {
                     accs.iter_mut().for_each(|a| *a = nsub * f32::from(v));
                     continue;
                 }
@@ -1121,6 +1132,17 @@ fn bilinear(level: &MapLevel, data: &[u8], ch: usize, u: f32, v: f32, xmax: f32,
             top + (bot - top) * fy
         }
     }
+}
+
+/// Whether reading the texels of the box `bx` x `by` (texel coordinates) to tell whether they
+/// hold one value ([`FloorTaps::uniform_box_texels`]) costs less than the `samples` bilinear
+/// samples it would spare: each reads four texels, at two levels when blended. Asked where the
+/// pyramid cannot tell, i.e. where the box touches a tile that the line or its edge crosses:
+/// texels of one value there give the very sums the samples would (see
+/// [`FloorTaps::accumulate`]).
+#[inline(always)]
+fn uniform_texels_cheap(bx: [f32; 2], by: [f32; 2], samples: usize) -> bool {
+    (bx[1] - bx[0] + 2.0) * (by[1] - by[0] + 2.0) <= (8 * samples) as f32
 }
 
 /// Rays per block of [`FloorTaps::accumulate`], whose box is bounded from its end rays.
