@@ -262,7 +262,7 @@ pub const INSET_STRIP_PX: u32 = 170;
 struct Video {
     /// Frames (with the number of video ticks each covers) to the encoder thread.
     frames: Option<std::sync::mpsc::SyncSender<Frame>>,
-    encoder: Option<std::thread::JoinHandle<Result<u64, EncodeFailure>>>,
+    encoder: Option<std::thread::JoinHandle<Result<u64, RunError>>>,
     /// The pool that makes the camera views of frames whose full frame is not made yet
     /// ([`crate::sensing::PendingFrame`]), beside the simulation (`None`: they are made on
     /// the simulation's thread).
@@ -288,9 +288,9 @@ impl Video {
         // Composing and encoding run on their own thread, in order, while the simulation
         // goes on; a short queue bounds the memory held.
         let (tx, rx) = std::sync::mpsc::sync_channel::<Frame>(2);
-        let encoder = std::thread::spawn(move || -> Result<u64, EncodeFailure> {
+        let encoder = std::thread::spawn(move || -> Result<u64, RunError> {
             for f in rx {
-                let insets = f.insets.wait().map_err(|_| EncodeFailure::ViewsLost)?;
+                let insets = f.insets.wait()?;
                 let frame = compose_frame(&f.canvas, &insets, &f.overlays, &f.caption);
                 for _ in 0..f.repeat {
                     writer.push(&frame)?;
@@ -380,9 +380,7 @@ impl Video {
     fn finish(mut self) -> Result<u64, RunError> {
         drop(self.frames.take());
         match self.encoder.take().map(|h| h.join()) {
-            Some(Ok(Ok(frames))) => Ok(frames),
-            Some(Ok(Err(EncodeFailure::Video(e)))) => Err(e.into()),
-            Some(Ok(Err(EncodeFailure::ViewsLost))) => Err(views_lost()),
+            Some(Ok(r)) => r,
             Some(Err(_)) => Err(RunError::Output(OutputError::Plot {
                 path: "video".into(),
                 msg: "the video encoder thread panicked".into(),
@@ -479,30 +477,14 @@ impl Insets {
     fn wait(self) -> Result<[image::RgbaImage; 3], RunError> {
         match self {
             Self::Made(i) => Ok(i),
-            Self::Pending(r) => r.recv().map_err(|_| views_lost()),
+            Self::Pending(r) => r.recv().map_err(|_| {
+                RunError::Output(OutputError::Plot {
+                    path: "video".into(),
+                    msg: "the camera views of a video frame were not made (their worker panicked)"
+                        .into(),
+                })
+            }),
         }
-    }
-}
-
-/// The error of a frame whose camera views never came.
-fn views_lost() -> RunError {
-    RunError::Output(OutputError::Plot {
-        path: "video".into(),
-        msg: "the camera views of a video frame were not made (their worker panicked)".into(),
-    })
-}
-
-/// Why the encoder thread stopped.
-enum EncodeFailure {
-    /// The writer failed.
-    Video(VideoError),
-    /// A frame's camera views never came (their job panicked).
-    ViewsLost,
-}
-
-impl From<VideoError> for EncodeFailure {
-    fn from(e: VideoError) -> Self {
-        Self::Video(e)
     }
 }
 
